@@ -8,12 +8,12 @@ For each model, in one run:
     paper's variables with RK4 inside CasADi and exact derivatives, median of 3;
 (c) paper-like: scipy ``minimize`` (L-BFGS-B) over the same variables and the
     same cost, each cost evaluation one run of the plain simulator
-    (``gaitladder.simulate.simulate``, rtol 1e-6, atol 1e-8, heel rise by its
+    (``gaitladder.simulation.simulator.simulate``, rtol 1e-6, atol 1e-8, heel rise by its
     event), gradients by forward finite differences; one run, stopped at
     ``--budget`` seconds.
 
 "Reaches the paper" means every segment-angle RMS and every joint-moment RMS
-of Table 1 (``gaitladder.paper.TABLE1``) at or below the paper's value at
+of Table 1 (``gaitladder.reference.paper.TABLE1``) at or below the paper's value at
 once, measured on the plain simulator's run of the variables (for (c) checked
 at every iterate the optimiser itself evaluates, not at the finite-difference
 probes). The ratio column is (c)'s time to reach the paper over (a)'s.
@@ -35,14 +35,14 @@ import numpy as np
 import scipy
 from scipy.optimize import minimize
 
-from gaitladder import paper
-from gaitladder.actuation import MomentSchedule, node_times
+from gaitladder.reference import paper
+from gaitladder.dynamics.actuation import MomentSchedule, node_times
 from dataclasses import replace
 
-from gaitladder.fitting import FitOptions, default_moment_weight, fit, tracking_cost, tracking_metrics
-from gaitladder.models import build_model
-from gaitladder.reference import model_reference
-from gaitladder.simulate import InitialState, simulate
+from gaitladder.fitting.collocation import FitOptions, default_moment_weight, fit, tracking_cost, tracking_metrics
+from gaitladder.model.description import build_model
+from gaitladder.reference.gait_table import model_reference
+from gaitladder.simulation.simulator import InitialState, simulate
 
 MASS_KG, HEIGHT_M = 80.0, 1.8
 PAPER_LIKE_RTOL, PAPER_LIKE_ATOL = 1e-6, 1e-8

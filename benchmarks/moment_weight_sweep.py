@@ -14,11 +14,11 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).parent))
 from _machine import machine_lines  # noqa: E402
 
-from gaitladder.fitting import DEFAULT_MOMENT_WEIGHTS, FitOptions, fit  # noqa: E402
-from gaitladder.models import build_model  # noqa: E402
-from gaitladder.paper import TABLE1  # noqa: E402
-from gaitladder.reference import model_reference  # noqa: E402
-from gaitladder.tables import table1_rows  # noqa: E402
+from gaitladder.fitting.collocation import DEFAULT_MOMENT_WEIGHTS, FitOptions, fit  # noqa: E402
+from gaitladder.model.description import build_model  # noqa: E402
+from gaitladder.reference.paper import TABLE1  # noqa: E402
+from gaitladder.reference.gait_table import model_reference  # noqa: E402
+from gaitladder.products.tables import table1_rows  # noqa: E402
 
 EXTRA_WEIGHTS = {1: (100.0, 1.0e4, 1.0e6)}
 

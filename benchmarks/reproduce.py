@@ -29,7 +29,7 @@ def main():
     walls, fits = [], []
     for i in range(args.runs):
         with tempfile.TemporaryDirectory() as tmp:
-            cmd = [sys.executable, "-m", "gaitladder.cli", "--quiet", "reproduce", "--out", f"{tmp}/results"]
+            cmd = [sys.executable, "-m", "gaitladder.cli.main", "--quiet", "reproduce", "--out", f"{tmp}/results"]
             if args.starts:
                 cmd += ["--starts", str(args.starts)]
             t0 = time.perf_counter()

@@ -21,10 +21,10 @@ import casadi
 import numpy as np
 import scipy
 
-from gaitladder.actuation import MomentSchedule, node_times
-from gaitladder.models import build_model
-from gaitladder.reference import PAPER_DURATION_S, model_reference
-from gaitladder.simulate import default_tolerances, simulate
+from gaitladder.dynamics.actuation import MomentSchedule, node_times
+from gaitladder.model.description import build_model
+from gaitladder.reference.gait_table import PAPER_DURATION_S, model_reference
+from gaitladder.simulation.simulator import default_tolerances, simulate
 
 N_NODES = 21
 MASS_KG, HEIGHT_M = 80.0, 1.8

@@ -6,7 +6,7 @@ phase ``foot_flat`` throughout removes that mechanism (the heel never rises),
 everything else equal. Both are fitted to Winter's kinematics; the script
 prints the features of the vertical GRF (first peak, trough, second peak) and
 of the horizontal GRF (most braking, most propulsion) with
-:func:`gaitladder.tables.grf_features`, beside Winter's, and writes
+:func:`gaitladder.products.tables.grf_features`, beside Winter's, and writes
 ``heel_rise_grf.png`` and ``heel_rise_grf.json`` into ``--out``.
 
 Run:  python examples/heel_rise_and_grf.py --out heel_out
@@ -20,10 +20,10 @@ from pathlib import Path
 
 import numpy as np
 
-from gaitladder.fitting import FitOptions, default_moment_weight, fit
-from gaitladder.models import build_model
-from gaitladder.reference import model_reference
-from gaitladder.tables import fit_grf_features, grf_features
+from gaitladder.fitting.collocation import FitOptions, default_moment_weight, fit
+from gaitladder.model.description import build_model
+from gaitladder.reference.gait_table import model_reference
+from gaitladder.products.tables import fit_grf_features, grf_features
 
 MASS_KG, HEIGHT_M = 80.0, 1.8  # the paper's subject
 FEATURES = ("first_peak_bw_pct", "trough_bw_pct", "second_peak_bw_pct", "grf_x_min_bw_pct", "grf_x_max_bw_pct")

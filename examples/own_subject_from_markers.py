@@ -4,7 +4,7 @@ The marker file used by default is Winter's (2009) Appendix A Table A.1, one
 real subject (about 56.7 kg) walking, read from ``../shared/data/`` next to the
 project (it is not shipped with it). Give your own with ``--markers FILE``
 (Winter's text format, a CSV of named markers, TRC or C3D; see
-:mod:`gaitladder.markers`), and your subject's ``--mass`` and ``--height``.
+:mod:`gaitladder.reference.markers`), and your subject's ``--mass`` and ``--height``.
 
 Steps:
 
@@ -27,11 +27,11 @@ import sys
 
 import numpy as np
 
-from gaitladder.fitting import FitOptions, default_moment_weight, fit
-from gaitladder.markers import gait_table_from_markers, read_markers, write_gait_table
-from gaitladder.models import build_model
-from gaitladder.reference import OPTIONAL_COLUMNS, load_gait_table, load_winter1991, model_reference
-from gaitladder.results import write_fit_dir
+from gaitladder.fitting.collocation import FitOptions, default_moment_weight, fit
+from gaitladder.reference.markers import gait_table_from_markers, read_markers, write_gait_table
+from gaitladder.model.description import build_model
+from gaitladder.reference.gait_table import OPTIONAL_COLUMNS, load_gait_table, load_winter1991, model_reference
+from gaitladder.storage.fit_dir import write_fit_dir
 
 DEFAULT_MARKERS = Path(__file__).resolve().parents[2] / "shared" / "data" / "winter2009_table_a1_markers.txt"
 JOINTS = ("hip_flexion_deg", "knee_flexion_deg", "ankle_dorsiflexion_deg")

@@ -25,10 +25,10 @@ from types import MappingProxyType
 
 import numpy as np
 
-from gaitladder.fitting import FitOptions, fit
-from gaitladder.models import ModelDescription, Segment, build_model
-from gaitladder.reference import model_reference
-from gaitladder.tables import fit_grf_features
+from gaitladder.fitting.collocation import FitOptions, fit
+from gaitladder.model.description import ModelDescription, Segment, build_model
+from gaitladder.reference.gait_table import model_reference
+from gaitladder.products.tables import fit_grf_features
 
 MASS_KG, HEIGHT_M = 80.0, 1.8  # the paper's subject
 

@@ -25,9 +25,9 @@ from types import MappingProxyType
 import numpy as np
 from scipy.special import ellipk
 
-from gaitladder.actuation import MomentSchedule
-from gaitladder.models import ModelDescription, Phase, Segment
-from gaitladder.simulate import InitialState, simulate
+from gaitladder.dynamics.actuation import MomentSchedule
+from gaitladder.model.description import ModelDescription, Phase, Segment
+from gaitladder.simulation.simulator import InitialState, simulate
 
 GRAVITY_MPS2 = 9.81
 ROD_M = 1.0          # pivot to the bob's centre of mass, m

@@ -5,10 +5,10 @@ import functools
 
 import pytest
 
-from gaitladder.actuation import MomentSchedule, node_times
-from gaitladder.models import PAPER_SUBJECT, build_model
-from gaitladder.reference import PAPER_DURATION_S, model_reference
-from gaitladder.simulate import InitialState, simulate
+from gaitladder.dynamics.actuation import MomentSchedule, node_times
+from gaitladder.model.description import PAPER_SUBJECT, build_model
+from gaitladder.reference.gait_table import PAPER_DURATION_S, model_reference
+from gaitladder.simulation.simulator import InitialState, simulate
 
 N_NODES = 21
 

@@ -5,7 +5,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from gaitladder.actuation import MomentSchedule, node_times, spline_basis
+from gaitladder.dynamics.actuation import MomentSchedule, node_times, spline_basis
 
 DURATION_S = 0.36
 JOINTS = ("stance_ankle", "stance_knee", "stance_hip")

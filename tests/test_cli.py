@@ -13,16 +13,16 @@ import numpy as np
 import pytest
 
 from gaitladder import __version__
-from gaitladder.actuation import MomentSchedule, node_times
-from gaitladder.cli import main
-from gaitladder.dynamics import derive
+from gaitladder.dynamics.actuation import MomentSchedule, node_times
+from gaitladder.cli.main import main
+from gaitladder.dynamics.lagrange import derive
 from gaitladder.errors import UserError
-from gaitladder.io import (atomic_write_dir, atomic_write_text, read_initial_state_json, read_moments_csv,
+from gaitladder.storage.files import (atomic_write_dir, atomic_write_text, read_initial_state_json, read_moments_csv,
                            read_trajectory_csv, trajectory_columns, trajectory_rows, trajectory_table,
                            write_initial_state_json, write_moments_csv)
-from gaitladder.models import build_model
-from gaitladder.reference import model_reference
-from gaitladder.simulate import InitialState, simulate
+from gaitladder.model.description import build_model
+from gaitladder.reference.gait_table import model_reference
+from gaitladder.simulation.simulator import InitialState, simulate
 
 PAPER = dict(mass_kg=80.0, height_m=1.8)
 

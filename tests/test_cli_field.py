@@ -1,6 +1,6 @@
 """Tests of the field commands end to end: simulate --fit, markers, export, animate, report, and fit on a user's table.
 
-Every command runs in-process through :func:`gaitladder.cli.main`. One Model 3
+Every command runs in-process through :func:`gaitladder.cli.main.main`. One Model 3
 fit directory (one start, ~1 s) serves most tests; bad input must give exit
 code 2, a single ``gaitladder: error:`` line, no traceback and no output.
 """
@@ -19,9 +19,9 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pytest
 
-from gaitladder.cli import main
-from gaitladder.io import read_trajectory_csv
-from gaitladder.reference import load_gait_table
+from gaitladder.cli.main import main
+from gaitladder.storage.files import read_trajectory_csv
+from gaitladder.reference.gait_table import load_gait_table
 
 SHARED_MARKERS = Path(__file__).resolve().parents[2] / "shared" / "data" / "winter2009_table_a1_markers.txt"
 WINTER_1991 = Path(__file__).resolve().parents[1] / "src" / "gaitladder" / "data" / "winter1991_natural_cadence.csv"

@@ -9,7 +9,7 @@ import sys
 
 import pytest
 
-from gaitladder.reference import load_gait_table
+from gaitladder.reference.gait_table import load_gait_table
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 SHARED_MARKERS = Path(__file__).resolve().parents[2] / "shared" / "data" / "winter2009_table_a1_markers.txt"

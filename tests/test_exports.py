@@ -13,15 +13,15 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pytest
 
-from gaitladder.actuation import MomentSchedule, node_times
+from gaitladder.dynamics.actuation import MomentSchedule, node_times
 from gaitladder.conventions import DEG_PER_RAD
-from gaitladder.exports import (
+from gaitladder.products.exports import (
     ExportError, export_csv, export_mujoco, export_opensim, mujoco_layout, opensim_coordinate, relative_angles,
     replay_mujoco,
 )
-from gaitladder.models import build_model
-from gaitladder.reference import model_reference
-from gaitladder.simulate import simulate
+from gaitladder.model.description import build_model
+from gaitladder.reference.gait_table import model_reference
+from gaitladder.simulation.simulator import simulate
 
 N_NODES = 21
 

@@ -8,12 +8,12 @@ import pytest
 from matplotlib.collections import PolyCollection
 from PIL import Image
 
-from gaitladder import animation, figures
-from gaitladder.actuation import MomentSchedule, node_times
-from gaitladder.dynamics import derive
-from gaitladder.models import build_model
-from gaitladder.reference import model_reference
-from gaitladder.simulate import simulate
+from gaitladder.products import animation; from gaitladder.products import figures
+from gaitladder.dynamics.actuation import MomentSchedule, node_times
+from gaitladder.dynamics.lagrange import derive
+from gaitladder.model.description import build_model
+from gaitladder.reference.gait_table import model_reference
+from gaitladder.simulation.simulator import simulate
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
@@ -152,9 +152,9 @@ def test_mixed_timings_are_refused(fits):
 
 
 def test_figures_use_no_pyplot_and_physics_imports_no_matplotlib():
-    code = ("import sys, gaitladder.simulate, gaitladder.reference, gaitladder.dynamics, gaitladder.fitting;"
+    code = ("import sys, gaitladder.simulation.simulator, gaitladder.reference.gait_table, gaitladder.dynamics.lagrange, gaitladder.fitting.collocation;"
             "assert 'matplotlib' not in sys.modules, 'physics imported matplotlib';"
-            "import gaitladder.figures, gaitladder.animation, gaitladder.report;"
+            "import gaitladder.products.figures, gaitladder.products.animation, gaitladder.products.report;"
             "assert 'matplotlib.pyplot' not in sys.modules, 'pyplot imported'")
     subprocess.run([sys.executable, "-c", code], check=True)
 

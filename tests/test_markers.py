@@ -8,12 +8,12 @@ import sys
 import numpy as np
 import pytest
 
-from gaitladder.markers import (
+from gaitladder.reference.markers import (
     JOINT_COLUMNS, MarkerError, MarkerTrajectories, butterworth_zero_lag, filter_markers, gait_table_from_markers,
     read_c3d, read_marker_csv, read_markers, read_trc, resolve_markers, sagittal_joint_angles, segment_angles,
     write_gait_table,
 )
-from gaitladder.reference import load_gait_table, load_winter1991
+from gaitladder.reference.gait_table import load_gait_table, load_winter1991
 
 # Read from ../shared/data beside the repository only (not shipped with the project).
 WINTER_MARKERS = os.path.normpath(os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data",

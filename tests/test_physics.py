@@ -8,12 +8,12 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.interpolate import CubicHermiteSpline
 
-from gaitladder.actuation import MomentSchedule
-from gaitladder.dynamics import derive
-from gaitladder.inverse_dynamics import inverse_dynamics, inverse_dynamics_of_simulation
-from gaitladder.models import ModelDescription, Phase, Segment
-from gaitladder.reference import PAPER_DURATION_S
-from gaitladder.simulate import InitialState, simulate
+from gaitladder.dynamics.actuation import MomentSchedule
+from gaitladder.dynamics.lagrange import derive
+from gaitladder.dynamics.inverse import inverse_dynamics, inverse_dynamics_of_simulation
+from gaitladder.model.description import ModelDescription, Phase, Segment
+from gaitladder.reference.gait_table import PAPER_DURATION_S
+from gaitladder.simulation.simulator import InitialState, simulate
 
 G = 9.81
 #: Every (model, phase) of the paper's ladder.
@@ -238,8 +238,8 @@ def test_foot_flat_phase_holds_the_foot_for_the_whole_window(model_of, initial_o
 def test_cached_derivation_equals_a_fresh_one(tmp_path, monkeypatch):
     """The disk cache of compiled equations returns exactly what a fresh derivation computes."""
     import numpy as np
-    from gaitladder import dynamics
-    from gaitladder.models import build_model
+    from gaitladder.dynamics import lagrange as dynamics
+    from gaitladder.model.description import build_model
 
     model = build_model(5, mass_kg=70.0, height_m=1.7)
     fresh = dynamics._derive(model, "heel_rise")

@@ -6,8 +6,8 @@ import pytest
 from scipy.interpolate import CubicSpline
 
 from gaitladder.conventions import DEG_PER_RAD
-from gaitladder.inverse_dynamics import inverse_dynamics
-from gaitladder.reference import WINTER_STRIDE_TIME_S, load_winter1991, model_reference
+from gaitladder.dynamics.inverse import inverse_dynamics
+from gaitladder.reference.gait_table import WINTER_STRIDE_TIME_S, load_winter1991, model_reference
 
 #: Winter's moment is "large" where |moment| exceeds this fraction of its peak over the window.
 LARGE_FRACTION = 0.25

@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 from scipy.interpolate import CubicSpline
 
-from gaitladder.actuation import MomentSchedule
-from gaitladder.fitting import RESIM_TOLERANCE_DEG, FitOptions, fit
-from gaitladder.models import PAPER_SUBJECT, build_model
-from gaitladder.reference import ModelReference, model_reference
-from gaitladder.simulate import simulate
+from gaitladder.dynamics.actuation import MomentSchedule
+from gaitladder.fitting.collocation import RESIM_TOLERANCE_DEG, FitOptions, fit
+from gaitladder.model.description import PAPER_SUBJECT, build_model
+from gaitladder.reference.gait_table import ModelReference, model_reference
+from gaitladder.simulation.simulator import simulate
 
 
 @functools.lru_cache(maxsize=None)

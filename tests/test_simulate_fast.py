@@ -5,11 +5,11 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from gaitladder import simulate as sim
-from gaitladder.actuation import MomentSchedule
-from gaitladder.dynamics import derive, ldl_solve
-from gaitladder.reference import PAPER_DURATION_S
-from gaitladder.simulate import simulate
+from gaitladder.simulation import simulator as sim
+from gaitladder.dynamics.actuation import MomentSchedule
+from gaitladder.dynamics.lagrange import derive, ldl_solve
+from gaitladder.reference.gait_table import PAPER_DURATION_S
+from gaitladder.simulation.simulator import simulate
 
 
 def test_ldl_solve_matches_a_dense_solve():

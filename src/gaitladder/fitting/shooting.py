@@ -9,7 +9,7 @@ IPOPT sees only ``2 n + K m (+1)`` unknowns and CasADi differentiates through
 the whole integration (exact first and second derivatives).
 
 The cost is the collocation's, term for term: the per-point integrand is
-:meth:`gaitladder.fitting._Transcription._cost_function` itself (built on the
+:meth:`gaitladder.fitting.collocation._Transcription._cost_function` itself (built on the
 same scales), evaluated at the RK4 grid points and step midpoints and integrated
 with Simpson's rule on every step. Two-phase problems carry the same rules as the
 collocation: the centre of pressure stays behind the MTP at every grid point of
@@ -27,7 +27,7 @@ within 0.1 deg of the RK4 trajectory with margin. Measured largest deviation
 Model 2 0.005 deg, Model 4 0.01 deg (``benchmarks/fit_methods.py`` prints it).
 
 The fitted moments are the not-a-knot node spline of
-:mod:`gaitladder.actuation`, written through its B-spline coefficients (a
+:mod:`gaitladder.dynamics.actuation`, written through its B-spline coefficients (a
 fixed linear map of the nodes) so that a moment at a symbolic time stays cheap.
 """
 from __future__ import annotations
@@ -37,10 +37,10 @@ import dataclasses
 import casadi as ca
 import numpy as np
 
-from . import fitting as _f
-from .actuation import _bspline, _coefficient_map, node_times
-from .dynamics import derive
-from .simulate import InitialState
+from gaitladder.fitting import collocation as _f
+from gaitladder.dynamics.actuation import _bspline, _coefficient_map, node_times
+from gaitladder.dynamics.lagrange import derive
+from gaitladder.simulation.simulator import InitialState
 
 STEPS_PER_INTERVAL = 1
 """RK4 steps per collocation mesh interval (``FitOptions.n_intervals``); 60 intervals -> 60 steps of 6 ms."""
@@ -54,14 +54,14 @@ REFERENCE_NODES = 73
 
 
 def _cost_ingredients(model, reference, opts):
-    """The collocation's scales and per-point cost function (one definition, in :mod:`gaitladder.fitting`)."""
+    """The collocation's scales and per-point cost function (one definition, in :mod:`gaitladder.fitting.collocation`)."""
     return _f.cost_scales(model, reference), _f.point_cost_function(model, reference, opts)
 
 
 def _spline_value(t, coef, duration_s, n_nodes):
     """The not-a-knot node interpolant at (SX) time ``t`` from its B-spline coefficients ``coef`` (K + 2, w): (w, 1).
 
-    The same B-spline form as :func:`gaitladder.actuation.spline_basis`, applied to
+    The same B-spline form as :func:`gaitladder.dynamics.actuation.spline_basis`, applied to
     precomputed coefficients.
     """
     x = t / (duration_s / (n_nodes - 1))
@@ -351,7 +351,7 @@ def _as_guess(tr: _Shooting, x, base):
 
 
 def solve_shooting(model, reference, opts, phases, say) -> "_f._Solution":
-    """Single-shooting fit (see the module docstring); called by :func:`gaitladder.fitting.fit`.
+    """Single-shooting fit (see the module docstring); called by :func:`gaitladder.fitting.collocation.fit`.
 
     Parameters
     ----------

@@ -50,10 +50,10 @@ from typing import Mapping
 
 import numpy as np
 
-from .actuation import MIN_NODES, MomentSchedule, node_times
-from .conventions import DEG_PER_RAD
-from .errors import UserError
-from .models import ModelDescription
+from gaitladder.dynamics.actuation import MIN_NODES, MomentSchedule, node_times
+from gaitladder.conventions import DEG_PER_RAD
+from gaitladder.errors import UserError
+from gaitladder.model.description import ModelDescription
 
 TIME_TOLERANCE_S = 1e-6
 """How far (s) a node time in moments.csv may be from its equally spaced value (files carry rounded times)."""
@@ -396,7 +396,7 @@ def read_initial_state_json(path, model: ModelDescription, phase: str | None = N
 
     Returns
     -------
-    gaitladder.simulate.InitialState
+    gaitladder.simulation.simulator.InitialState
         Angles in rad, angular velocities in rad/s.
 
     Raises
@@ -404,7 +404,7 @@ def read_initial_state_json(path, model: ModelDescription, phase: str | None = N
     UserError
         Unreadable or malformed JSON, a missing or extra key, a value that is not a finite number.
     """
-    from .simulate import InitialState
+    from gaitladder.simulation.simulator import InitialState
 
     what = "initial-state file"
     phase = _phase_or_first(model, phase)
@@ -634,7 +634,7 @@ _VERSIONED = ("numpy", "scipy", "sympy", "casadi", "matplotlib")
 
 def versions() -> dict:
     """Versions of gaitladder, numpy, scipy, sympy, casadi and python (str each)."""
-    from . import __version__
+    from gaitladder import __version__
 
     out = {"gaitladder": __version__}
     for pkg in _VERSIONED:
@@ -688,7 +688,7 @@ def summary_dict(result, *, extra: Mapping | None = None) -> dict:
     ``versions`` (:func:`versions`), then the entries of ``extra`` (e.g. the
     inputs used), which may not override these.
     """
-    from .simulate import SAMPLE_INTERVAL_S
+    from gaitladder.simulation.simulator import SAMPLE_INTERVAL_S
 
     model = result.model
     seen = []

@@ -15,13 +15,13 @@ import tempfile
 import time
 from typing import Callable
 
-from .errors import UserError
-from .fitting import FitOptions, fit
-from .io import _jsonable, usual_permissions, versions
-from .models import MODEL_NUMBERS, PAPER_SUBJECT, build_model
-from .reference import GaitTable, model_reference
-from .results import write_fit_dir
-from .tables import (findings, findings_markdown, grf_features, mechanisms_csv, table1_csv, table1_markdown,
+from gaitladder.errors import UserError
+from gaitladder.fitting.collocation import FitOptions, fit
+from gaitladder.storage.files import _jsonable, usual_permissions, versions
+from gaitladder.model.description import MODEL_NUMBERS, PAPER_SUBJECT, build_model
+from gaitladder.reference.gait_table import GaitTable, model_reference
+from gaitladder.storage.fit_dir import write_fit_dir
+from gaitladder.products.tables import (findings, findings_markdown, grf_features, mechanisms_csv, table1_csv, table1_markdown,
                      table1_rows)
 
 OUTPUT_FILES = ("table1.csv", "table1.md", "figure3_angles.png", "figure4_moments.png", "figure5_grf.png",
@@ -37,7 +37,7 @@ class ReproduceResult:
     out_dir : Path
     fits : dict of int to FitResult
     table1 : list of dict
-        :func:`gaitladder.tables.table1_rows`.
+        :func:`gaitladder.products.tables.table1_rows`.
     findings : list of Finding
     wall_time_s : float
     """
@@ -106,7 +106,7 @@ def reproduce(out_dir, *, seed: int = 0, starts: int = 16, timing: str = "paper"
 
 
 def _write_outputs(tmp: Path, fits, rows, found, m1_free, *, timing, seed, starts, method, source, times, wall):
-    from .figures import write_figures
+    from gaitladder.products.figures import write_figures
     ref_any = next(iter(fits.values())).reference
     note = (f"Timing: {timing} ({ref_any.duration_s:g} s of single support, {ref_any.percent_start:g}-"
             f"{ref_any.percent_end:g} % of the stride); reference {source}; method {method}, {starts} starts, "

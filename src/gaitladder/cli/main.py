@@ -14,7 +14,7 @@ function that declares its arguments::
         return 0
 
 ``main`` catches :class:`gaitladder.errors.UserError`, ``ValueError`` (which
-includes :class:`gaitladder.reference.ReferenceError`) and ``OSError`` here, at
+includes :class:`gaitladder.reference.gait_table.ReferenceError`) and ``OSError`` here, at
 the boundary, and prints ``gaitladder: error: <problem>; <fix>`` on stderr;
 the library below never prints or exits. Handlers check every input (and the
 output location) before they compute or write anything, so a failing command
@@ -30,8 +30,8 @@ import os
 import sys
 from typing import Callable
 
-from . import __version__
-from .errors import UserError
+from gaitladder import __version__
+from gaitladder.errors import UserError
 
 PROG = "gaitladder"
 EXIT_OK = 0
@@ -111,7 +111,7 @@ def _model_number(text: str) -> int:
         if t.startswith(prefix):
             t = t[len(prefix):]
             break
-    from .models import MODEL_NUMBERS
+    from gaitladder.model.description import MODEL_NUMBERS
     if t.isdigit() and int(t) in MODEL_NUMBERS:
         return int(t)
     raise argparse.ArgumentTypeError(f"unknown model {text!r}; choose one of "
@@ -130,7 +130,7 @@ def _positive_seconds(text: str) -> float:
 
 
 def _node_count(text: str) -> int:
-    from .actuation import MIN_NODES
+    from gaitladder.dynamics.actuation import MIN_NODES
     try:
         v = int(text)
     except ValueError:
@@ -179,7 +179,7 @@ def add_out_argument(p: argparse.ArgumentParser, *, kind: str, help: str) -> Non
 
 def subject(args) -> tuple[float, float, str]:
     """(mass kg, height m, a phrase saying where they came from) from ``--mass``/``--height``."""
-    from .models import PAPER_SUBJECT
+    from gaitladder.model.description import PAPER_SUBJECT
     mass = PAPER_SUBJECT["mass_kg"] if args.mass is None else args.mass
     height = PAPER_SUBJECT["height_m"] if args.height is None else args.height
     if args.mass is None and args.height is None:
@@ -193,7 +193,7 @@ def subject(args) -> tuple[float, float, str]:
 
 def build_subject_model(args):
     """The paper's model ``args.model`` for the subject of ``args`` (:func:`subject`)."""
-    from .models import build_model
+    from gaitladder.model.description import build_model
     mass, height, _ = subject(args)
     return build_model(args.model, mass_kg=mass, height_m=height)
 
@@ -242,9 +242,9 @@ def _lumping(model, anthro) -> dict:
 @subcommand("describe", help="Print a model's description: segments, anthropometry, phases, moments.",
             arguments=_describe_arguments)
 def run_describe(args, ui: Ui) -> int:
-    from .anthropometry import ANKLE_FROM_HEEL_FRACTION, MTP_FROM_HEEL_FRACTION, winter_anthropometry
-    from .conventions import DEG_PER_RAD
-    from .models import MODEL_TITLES
+    from gaitladder.model.anthropometry import ANKLE_FROM_HEEL_FRACTION, MTP_FROM_HEEL_FRACTION, winter_anthropometry
+    from gaitladder.conventions import DEG_PER_RAD
+    from gaitladder.model.description import MODEL_TITLES
 
     mass, height, said = subject(args)
     model = build_subject_model(args)
@@ -326,7 +326,7 @@ def _equations_arguments(p):
             arguments=_equations_arguments)
 def run_equations(args, ui: Ui) -> int:
     import sympy as sp
-    from .dynamics import derive
+    from gaitladder.dynamics.lagrange import derive
 
     if not 1 <= args.digits <= 17:
         raise UserError(f"--digits must be 1-17, got {args.digits}; e.g. --digits 6")
@@ -426,10 +426,10 @@ _FIT_DEFINES = ("model", "initial", "duration", "phase", "nodes", "timing", "mas
 @subcommand("simulate", help="Simulate a model forward under given joint moments; write trajectory.csv and "
                              "summary.json.", arguments=_simulate_arguments)
 def run_simulate(args, ui: Ui) -> int:
-    from .actuation import MomentSchedule
-    from .io import check_output_dir, read_initial_state_json, read_moments_csv, write_simulation_dir
-    from .reference import model_reference
-    from .simulate import simulate
+    from gaitladder.dynamics.actuation import MomentSchedule
+    from gaitladder.storage.files import check_output_dir, read_initial_state_json, read_moments_csv, write_simulation_dir
+    from gaitladder.reference.gait_table import model_reference
+    from gaitladder.simulation.simulator import simulate
 
     if args.fit:
         return _simulate_fit(args, ui)
@@ -498,8 +498,8 @@ def _reference_arguments(p):
             arguments=_reference_arguments)
 def run_reference(args, ui: Ui) -> int:
     """Write the reference; its COP, COM and energy columns are empty (Winter's table has no such data)."""
-    from .io import check_output_file, write_reference_csv
-    from .reference import model_reference
+    from gaitladder.storage.files import check_output_file, write_reference_csv
+    from gaitladder.reference.gait_table import model_reference
 
     model = build_subject_model(args)
     out = check_output_file(args.out)
@@ -550,7 +550,7 @@ def _add_fit_options(p, *, starts_default: int) -> None:
 
 
 def _load_table(args):
-    from .reference import load_gait_table
+    from gaitladder.reference.gait_table import load_gait_table
     if not args.reference:
         if args.stride_time is not None:
             raise UserError("--stride-time is the stride duration of --reference; give --reference FILE too, "
@@ -574,10 +574,10 @@ def _fit_arguments(p):
 @subcommand("fit", help="Fit a model's initial state and moment nodes to track the reference kinematics.",
             arguments=_fit_arguments)
 def run_fit(args, ui: Ui) -> int:
-    from .fitting import FitOptions, default_moment_weight, fit
-    from .io import check_output_dir
-    from .reference import model_reference
-    from .results import write_fit_dir
+    from gaitladder.fitting.collocation import FitOptions, default_moment_weight, fit
+    from gaitladder.storage.files import check_output_dir
+    from gaitladder.reference.gait_table import model_reference
+    from gaitladder.storage.fit_dir import write_fit_dir
 
     model = build_subject_model(args)
     phase = check_phase(model, args.phase)
@@ -616,8 +616,8 @@ def _reproduce_arguments(p):
 @subcommand("reproduce", help="Fit Models 1-5 and write the paper's Table 1, Figures 3-5, the mechanisms and "
                               "the findings.", arguments=_reproduce_arguments)
 def run_reproduce(args, ui: Ui) -> int:
-    from .io import check_output_dir
-    from .reproduce import reproduce
+    from gaitladder.storage.files import check_output_dir
+    from gaitladder.study.reproduce import reproduce
 
     try:
         models = tuple(_model_number(m) for m in args.models.split(",") if m.strip())
@@ -646,14 +646,14 @@ def run_reproduce(args, ui: Ui) -> int:
 # --------------------------------------------------------------------------- fit directories, markers, exports, figures
 
 def _load_fit(directory):
-    """The fit directory ``directory`` read back (:func:`gaitladder.results.load_fit_dir`); UserError if unusable."""
-    from .results import load_fit_dir
+    """The fit directory ``directory`` read back (:func:`gaitladder.storage.fit_dir.load_fit_dir`); UserError if unusable."""
+    from gaitladder.storage.fit_dir import load_fit_dir
     return load_fit_dir(directory)
 
 
 def _resimulate(loaded):
     """The plain simulator's run of a loaded fit: its moments from its initial state, its phase held (or not)."""
-    from .simulate import simulate
+    from gaitladder.simulation.simulator import simulate
     try:
         return simulate(loaded.model, moments=loaded.moments, initial=loaded.initial, duration_s=loaded.duration_s,
                         phase=loaded.phase_held)
@@ -671,7 +671,7 @@ def _fit_reference(loaded, ui: Ui):
     stride, the SDs).
     """
     from pathlib import Path
-    from .reference import SINGLE_SUPPORT_END_PCT, SINGLE_SUPPORT_START_PCT, load_gait_table, model_reference
+    from gaitladder.reference.gait_table import SINGLE_SUPPORT_END_PCT, SINGLE_SUPPORT_START_PCT, load_gait_table, model_reference
 
     summary = loaded.summary
     timing = summary.get("timing") or "paper"
@@ -692,7 +692,7 @@ def _fit_reference(loaded, ui: Ui):
 def _simulate_fit(args, ui: Ui) -> int:
     """``simulate --fit DIR``: the fit's own inputs through the plain simulator, written like any simulation."""
     import numpy as np
-    from .io import check_output_dir, read_trajectory_csv, write_simulation_dir
+    from gaitladder.storage.files import check_output_dir, read_trajectory_csv, write_simulation_dir
 
     given = [f"--{name}" for name in _FIT_DEFINES if getattr(args, name) is not None]
     if given:
@@ -754,7 +754,7 @@ def _markers_arguments(p):
 
 
 def _read_marker_file(args):
-    from . import markers as mk
+    from gaitladder.reference import markers as mk
 
     if not os.path.isfile(args.file):
         raise UserError(f"marker file {args.file} does not exist; check the path")
@@ -797,8 +797,8 @@ def _stride(result, n: int, source):
 @subcommand("markers", help="Turn sagittal marker trajectories into a gait table (one stride of hip, knee and ankle "
                             "angles) for 'fit --reference'.", arguments=_markers_arguments)
 def run_markers(args, ui: Ui) -> int:
-    from .io import check_output_file
-    from .markers import gait_table_from_markers, write_gait_table
+    from gaitladder.storage.files import check_output_file
+    from gaitladder.reference.markers import gait_table_from_markers, write_gait_table
 
     out = check_output_file(args.out)
     if out.exists() and os.path.exists(args.file) and os.path.samefile(args.file, out):
@@ -839,9 +839,9 @@ def _export_arguments(p):
 @subcommand("export", help="Export a fit to OpenSim (.osim/.mot/.sto), MuJoCo (MJCF) or plain CSV/JSON.",
             arguments=_export_arguments)
 def run_export(args, ui: Ui) -> int:
-    # gaitladder.exports never imports opensim (it clashes with casadi in one process); neither does this.
-    from .exports import export_csv, export_mujoco, export_opensim
-    from .io import check_output_dir
+    # gaitladder.products.exports never imports opensim (it clashes with casadi in one process); neither does this.
+    from gaitladder.products.exports import export_csv, export_mujoco, export_opensim
+    from gaitladder.storage.files import check_output_dir
 
     loaded = _load_fit(args.fit)
     out = check_output_dir(args.out)
@@ -875,8 +875,8 @@ def _animate_arguments(p):
             arguments=_animate_arguments)
 def run_animate(args, ui: Ui) -> int:
     import shutil
-    from .animation import animate
-    from .io import check_output_file
+    from gaitladder.products.animation import animate
+    from gaitladder.storage.files import check_output_file
 
     suffix = os.path.splitext(args.out)[1].lower()
     if suffix not in (".gif", ".mp4"):
@@ -916,7 +916,7 @@ _FIGURE_CAPTIONS = {"figure3": "Figure 3: segment and joint angles", "figure4": 
 def _csv_table_section(path, title: str):
     """A report Section holding the CSV file ``path`` as a table (numbers as numbers)."""
     import csv as _csv
-    from .report import Section, Table
+    from gaitladder.products.report import Section, Table
 
     def cell(text):
         try:
@@ -931,9 +931,9 @@ def _csv_table_section(path, title: str):
 
 def _report_fit(args, ui: Ui, out):
     import tempfile
-    from .figures import FIGURE_FILES, write_figures
-    from .report import write_report
-    from .results import model_number
+    from gaitladder.products.figures import FIGURE_FILES, write_figures
+    from gaitladder.products.report import write_report
+    from gaitladder.storage.fit_dir import model_number
 
     loaded = _load_fit(args.fit)
     reference = _fit_reference(loaded, ui)
@@ -951,8 +951,8 @@ def _report_fit(args, ui: Ui, out):
 
 def _report_reproduce(args, ui: Ui, out):
     from pathlib import Path
-    from .figures import FIGURE_FILES
-    from .report import write_report
+    from gaitladder.products.figures import FIGURE_FILES
+    from gaitladder.products.report import write_report
 
     d = Path(args.reproduce)
     if not d.is_dir():
@@ -980,7 +980,7 @@ def _report_reproduce(args, ui: Ui, out):
 @subcommand("report", help="Write one self-contained HTML report of a fit or of a reproduction.",
             arguments=_report_arguments)
 def run_report(args, ui: Ui) -> int:
-    from .io import check_output_file
+    from gaitladder.storage.files import check_output_file
 
     out = check_output_file(args.out)
     if out.suffix.lower() not in (".html", ".htm"):

@@ -1,6 +1,6 @@
 """Newton-Euler inverse dynamics of any model description: joint forces and moments, GRF and COP from segment kinematics.
 
-This is the project's independent cross-check of :mod:`gaitladder.dynamics`: it
+This is the project's independent cross-check of :mod:`gaitladder.dynamics.lagrange`: it
 uses numpy only (no sympy, no CasADi, nothing from the Lagrange derivation).
 From every segment's absolute angle, angular velocity and angular acceleration
 it computes the tree kinematics (joint and centre-of-mass accelerations), then
@@ -23,7 +23,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .models import ModelDescription
+from gaitladder.model.description import ModelDescription
 
 LOCK_TOLERANCE_RAD = 1e-9
 """How far (rad, rad/s, rad/s^2) a locked segment's angle, rate and acceleration may be from its lock."""
@@ -226,7 +226,7 @@ def inverse_dynamics(model: ModelDescription, angles_rad, velocities_rps, accele
 
 
 def inverse_dynamics_of_simulation(result) -> InverseDynamicsResult:
-    """Inverse dynamics of a :class:`gaitladder.simulate.SimulationResult` (its angles, rates and accelerations).
+    """Inverse dynamics of a :class:`gaitladder.simulation.simulator.SimulationResult` (its angles, rates and accelerations).
 
     Parameters
     ----------

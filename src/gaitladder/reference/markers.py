@@ -67,7 +67,7 @@ Pipeline (:func:`gait_table_from_markers`)
 5. **Stride**: from the first heel strike to the next one, angles (cubic
    spline in time) at 0, 2, ..., 100 % of the stride, written by
    :func:`write_gait_table` as the CSV that
-   :func:`gaitladder.reference.load_gait_table` reads, with ``#`` comment
+   :func:`gaitladder.reference.gait_table.load_gait_table` reads, with ``#`` comment
    lines giving the source, the stride time and the events.
 
 Bad input raises :class:`MarkerError` with one line naming the problem and the fix.
@@ -87,8 +87,8 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 from scipy.signal import butter, filtfilt
 
-from .io import atomic_path
-from .conventions import DEG_PER_RAD, joint_angles_from_segment_angles
+from gaitladder.storage.files import atomic_path
+from gaitladder.conventions import DEG_PER_RAD, joint_angles_from_segment_angles
 
 #: Winter's correction of the design cut-off for a filter applied twice (forward and back).
 TWO_PASS_CUTOFF_CORRECTION = (2.0 ** 0.5 - 1.0) ** 0.25
@@ -848,7 +848,7 @@ def gait_table_from_markers(traj: MarkerTrajectories, *, side: str = "right", cu
 
 
 def write_gait_table(result: MarkerGaitResult, path) -> None:
-    """Write the stride as a gait-table CSV (read by :func:`gaitladder.reference.load_gait_table`).
+    """Write the stride as a gait-table CSV (read by :func:`gaitladder.reference.gait_table.load_gait_table`).
 
     Columns ``percent_stride`` (%), ``hip_flexion_deg``, ``knee_flexion_deg``,
     ``ankle_dorsiflexion_deg`` (deg, + flexion / dorsiflexion); ``#`` lines

@@ -27,8 +27,8 @@ from pathlib import Path
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from .conventions import DEG_PER_RAD, GRAVITY_MPS2, segment_angles_from_joint_angles, winter_moment_to_model
-from .models import ModelDescription
+from gaitladder.conventions import DEG_PER_RAD, GRAVITY_MPS2, segment_angles_from_joint_angles, winter_moment_to_model
+from gaitladder.model.description import ModelDescription
 
 WINTER_STRIDE_TIME_S = 1.1396
 """Winter's (1991) natural-cadence stride duration, s."""
@@ -219,7 +219,7 @@ class ModelReference:
 
     def initial_state(self, phase: str | None = None):
         """The reference angles and velocities at t = 0 of the free segments of ``phase`` (default: the first)."""
-        from .simulate import InitialState
+        from gaitladder.simulation.simulator import InitialState
         phase = phase or self.model.phases[0].name
         names = self.model.segment_names
         free = self.model.free_segments(phase)
@@ -301,7 +301,7 @@ def model_reference(model: ModelDescription, *, table: GaitTable | None = None, 
 
 def _inverse_dynamics_moments(model, t, angles, velocities, moments):
     """Fill unknown moment columns (N*m) with the model's inverse dynamics of the reference kinematics."""
-    from .inverse_dynamics import inverse_dynamics
+    from gaitladder.dynamics.inverse import inverse_dynamics
     phase = model.phases[0]
     ang, vel = angles.copy(), velocities.copy()
     for seg, value in phase.locked_rad.items():  # e.g. the stance foot held flat
@@ -340,7 +340,7 @@ def _column_at(table, column, pct, allow_gaps=False):
 
 
 def _moments(model, table, pct):
-    from .conventions import ANATOMICAL_SIGN
+    from gaitladder.conventions import ANATOMICAL_SIGN
     out = []
     mass = model.mass_kg
     for j in model.moment_joints:

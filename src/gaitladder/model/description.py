@@ -1,7 +1,7 @@
 """Model descriptions as data: segments in a tree rooted at the stance contact, phases that lock coordinates, and the paper's five models.
 
 A model is a :class:`ModelDescription`; nothing else about a model is coded
-anywhere. :mod:`gaitladder.dynamics` derives the equations of motion of any
+anywhere. :mod:`gaitladder.dynamics.lagrange` derives the equations of motion of any
 description, so adding a model (or removing a mechanism) means writing a new
 description. Geometry follows :mod:`gaitladder.conventions`: every point of a
 segment is given in its local frame, i.e. in the upright standing pose relative
@@ -18,8 +18,8 @@ import math
 from types import MappingProxyType
 from typing import Mapping
 
-from .anthropometry import Anthropometry, winter_anthropometry
-from .conventions import GRAVITY_MPS2, DEG_PER_RAD
+from gaitladder.model.anthropometry import Anthropometry, winter_anthropometry
+from gaitladder.conventions import GRAVITY_MPS2, DEG_PER_RAD
 
 Vec2 = tuple[float, float]
 

@@ -3,7 +3,7 @@
 World points come from :func:`world_points`, plain forward kinematics of the
 model description on *all* segment angles (a :class:`SimulationResult` holds
 locked segments too), so one function serves every phase; tests check it
-against :func:`gaitladder.dynamics.derive` ``points_fn``. The reference pose is
+against :func:`gaitladder.dynamics.lagrange.derive` ``points_fn``. The reference pose is
 the reference's segment angles through the same kinematics, with every segment
 locked in the frame's phase held at its locked angle (the model cannot leave
 it, so neither does its ghost).
@@ -17,8 +17,8 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from .io import atomic_path
-from .figures import model_colour, model_label
+from gaitladder.storage.files import atomic_path
+from gaitladder.products.figures import model_colour, model_label
 
 GHOST_COLOUR = "0.55"
 
@@ -40,7 +40,7 @@ def world_points(model, angles_rad) -> dict:
     -------
     dict of str to ndarray, shape (2,) or (N, 2)
         Keyed ``"<segment>.joint"``, ``"<segment>.com"``, ``"<segment>.<landmark>"``
-        (the names of :attr:`gaitladder.dynamics.PhaseEquations.point_names`).
+        (the names of :attr:`gaitladder.dynamics.lagrange.PhaseEquations.point_names`).
     """
     a = np.asarray(angles_rad, dtype=float)
     single = a.ndim == 1

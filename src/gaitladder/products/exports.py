@@ -1,8 +1,8 @@
 """Exports of a model and its motion to OpenSim (.osim, .mot, .sto), MuJoCo (MJCF + trajectory) and plain CSV/JSON, plus a MuJoCo replay.
 
-Everything here works from a :class:`~gaitladder.models.ModelDescription`, a
-:class:`~gaitladder.simulate.SimulationResult` (and, for MuJoCo, the
-:class:`~gaitladder.actuation.MomentSchedule`), which is what a fit produces.
+Everything here works from a :class:`~gaitladder.model.description.ModelDescription`, a
+:class:`~gaitladder.simulation.simulator.SimulationResult` (and, for MuJoCo, the
+:class:`~gaitladder.dynamics.actuation.MomentSchedule`), which is what a fit produces.
 Files are written atomically: all to temporary names in the output folder,
 then renamed, so a failure leaves nothing half-written.
 
@@ -80,11 +80,11 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from .io import usual_permissions
-from .actuation import MomentSchedule
-from .conventions import ANATOMICAL_SIGN, DEG_PER_RAD
-from .models import ModelDescription
-from .simulate import InitialState, SimulationResult
+from gaitladder.storage.files import usual_permissions
+from gaitladder.dynamics.actuation import MomentSchedule
+from gaitladder.conventions import ANATOMICAL_SIGN, DEG_PER_RAD
+from gaitladder.model.description import ModelDescription
+from gaitladder.simulation.simulator import InitialState, SimulationResult
 
 #: Joint -> (OpenSim coordinate name, sign of the coordinate relative to Winter's clinical angle).
 OPENSIM_COORDINATES = {
@@ -299,7 +299,7 @@ def _osim_xml(model: ModelDescription, result: SimulationResult) -> str:
       </CoordinateActuator>""")
     nl = "\n"
     return f"""<?xml version="1.0" encoding="UTF-8" ?>
-<!-- gaitladder {model.name}: planar, rooted at the stance contact; see gaitladder.exports for conventions. -->
+<!-- gaitladder {model.name}: planar, rooted at the stance contact; see gaitladder.products.exports for conventions. -->
 <OpenSimDocument Version="40000">
   <Model name={quoteattr(model.name)}>
     <gravity>0 {_fmt(-g)} 0</gravity>
@@ -440,7 +440,7 @@ def mujoco_xml(model: ModelDescription, *, phases, timestep_s: float = MUJOCO_TI
         raise ExportError(f"joint(s) {', '.join(missing)} carry a moment but their child is locked; cannot export")
     nl = "\n"
     return f"""<!-- gaitladder {model.name}: planar sagittal model; x forward, z up, hinge axes 0 -1 0 (anticlockwise in the
-     project's x-y plane); hinge angles are relative (child w.r.t. parent). See gaitladder.exports. -->
+     project's x-y plane); hinge angles are relative (child w.r.t. parent). See gaitladder.products.exports. -->
 <mujoco model={quoteattr(model.name)}>
   <compiler angle="radian" inertiafromgeom="false" autolimits="true"/>
   <option timestep="{_fmt(timestep_s)}" integrator="RK4" gravity="0 0 {_fmt(-model.gravity_mps2)}">

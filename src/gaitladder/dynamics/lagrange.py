@@ -28,7 +28,7 @@ import casadi as ca
 import numpy as np
 import sympy as sp
 
-from .models import ModelDescription
+from gaitladder.model.description import ModelDescription
 
 
 @dataclass(frozen=True)
@@ -239,7 +239,7 @@ def cache_dir():
 def _cache_path(key: str, phase: str):
     import hashlib
     from pathlib import Path
-    from . import __version__
+    from gaitladder import __version__
     root = cache_dir()
     if root is None:
         return None

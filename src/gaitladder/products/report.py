@@ -19,8 +19,8 @@ from pathlib import Path
 import re
 from typing import Mapping, Sequence
 
-from .io import atomic_path
-from . import __version__
+from gaitladder.storage.files import atomic_path
+from gaitladder import __version__
 
 _IMAGE_TYPES = ((b"\x89PNG\r\n\x1a\n", "image/png"), (b"GIF87a", "image/gif"), (b"GIF89a", "image/gif"),
                 (b"\xff\xd8\xff", "image/jpeg"))

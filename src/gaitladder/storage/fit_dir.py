@@ -9,7 +9,7 @@ A fit directory holds
 * ``fit.json`` -- what was fitted, how, the RMS errors, solver status and the
   package versions.
 
-Everything is written atomically (:func:`gaitladder.io.atomic_write_dir`).
+Everything is written atomically (:func:`gaitladder.storage.files.atomic_write_dir`).
 """
 from __future__ import annotations
 
@@ -17,11 +17,11 @@ from dataclasses import asdict, dataclass
 import json
 from pathlib import Path
 
-from .errors import UserError
-from .fitting import FitOptions, FitResult
-from .io import (_jsonable, atomic_write_dir, initial_state_json_text, moments_csv_text, read_initial_state_json,
+from gaitladder.errors import UserError
+from gaitladder.fitting.collocation import FitOptions, FitResult
+from gaitladder.storage.files import (_jsonable, atomic_write_dir, initial_state_json_text, moments_csv_text, read_initial_state_json,
                  read_moments_csv, reference_table, table_csv_text, trajectory_csv_text, versions)
-from .models import ModelDescription, build_model
+from gaitladder.model.description import ModelDescription, build_model
 
 FIT_FILES = ("trajectory.csv", "reference.csv", "moments.csv", "initial_state.json", "fit.json")
 

@@ -59,13 +59,13 @@ import casadi as ca
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from .actuation import (MomentSchedule, bspline_design, coefficients_from_nodes, node_times, not_a_knot_rows,
+from gaitladder.dynamics.actuation import (MomentSchedule, bspline_design, coefficients_from_nodes, node_times, not_a_knot_rows,
                         spline_basis)
-from .conventions import DEG_PER_RAD, joint_angles_from_segment_angles
-from .dynamics import derive
-from .models import ModelDescription
-from .reference import ModelReference
-from .simulate import InitialState, SimulationResult, simulate
+from gaitladder.conventions import DEG_PER_RAD, joint_angles_from_segment_angles
+from gaitladder.dynamics.lagrange import derive
+from gaitladder.model.description import ModelDescription
+from gaitladder.reference.gait_table import ModelReference
+from gaitladder.simulation.simulator import InitialState, SimulationResult, simulate
 
 METHODS = ("collocation", "shooting")
 WEIGHTINGS = ("uniform", "progressive")
@@ -586,7 +586,7 @@ def fit(model: ModelDescription, reference: ModelReference, *, options: FitOptio
     ----------
     model : ModelDescription
     reference : ModelReference
-        From :func:`gaitladder.reference.model_reference` for the same model.
+        From :func:`gaitladder.reference.gait_table.model_reference` for the same model.
     options : FitOptions, optional
         Defaults to ``FitOptions()``.
     phase : str, optional
@@ -620,7 +620,7 @@ def fit(model: ModelDescription, reference: ModelReference, *, options: FitOptio
             solution = _solve_collocation(model, reference, opts, phases, say)
             result = _finish(model, reference, opts, phases, solution, time.perf_counter() - t_start, phase)
     else:
-        from .shooting import solve_shooting
+        from gaitladder.fitting.shooting import solve_shooting
         solution = solve_shooting(model, reference, opts, phases, say)
         result = _finish(model, reference, opts, phases, solution, time.perf_counter() - t_start, phase)
     say(f"{model.name}: cost {result.cost:.4g}, re-simulation deviation {result.resim_max_deviation_deg:.3g} deg, "

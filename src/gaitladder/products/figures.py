@@ -24,9 +24,9 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
-from .io import atomic_path
-from .conventions import DEG_PER_RAD, joint_angles_from_segment_angles
-from .models import MODEL_TITLES
+from gaitladder.storage.files import atomic_path
+from gaitladder.conventions import DEG_PER_RAD, joint_angles_from_segment_angles
+from gaitladder.model.description import MODEL_TITLES
 
 #: Line colour of each paper model (matplotlib's tab10), the same in every figure.
 MODEL_COLOURS = {1: "#1f77b4", 2: "#ff7f0e", 3: "#2ca02c", 4: "#d62728", 5: "#9467bd"}
@@ -310,7 +310,7 @@ def build_figure4(fits: Mapping, *, dpi: float = 110) -> Figure:
     """Figure 4: stance (and, for Model 5, swing) joint moments, N*m, anticlockwise-positive on the child segment.
 
     Winter's moments are converted to the same convention times body mass
-    (:mod:`gaitladder.reference`); no SD band, since none is known.
+    (:mod:`gaitladder.reference.gait_table`); no SD band, since none is known.
 
     Parameters
     ----------

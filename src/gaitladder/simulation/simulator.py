@@ -32,10 +32,10 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.interpolate import CubicSpline
 
-from .actuation import MomentSchedule
-from .conventions import DEG_PER_RAD
-from .dynamics import OUTPUT_NAMES, PhaseEquations, derive
-from .models import ModelDescription
+from gaitladder.dynamics.actuation import MomentSchedule
+from gaitladder.conventions import DEG_PER_RAD
+from gaitladder.dynamics.lagrange import OUTPUT_NAMES, PhaseEquations, derive
+from gaitladder.model.description import ModelDescription
 
 SAMPLE_INTERVAL_S = 0.001
 """Output sampling interval (s): trajectories are reported every 1 ms, end points included."""
@@ -586,7 +586,7 @@ def _native(functions):
 
 
 def _cache_dir() -> str:
-    from .dynamics import cache_dir
+    from gaitladder.dynamics.lagrange import cache_dir
     base = cache_dir()
     if base is not None:
         try:

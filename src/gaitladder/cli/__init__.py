@@ -1,0 +1,4 @@
+"""The ``gaitladder`` command line: argument handling only; every command calls the library."""
+from gaitladder.cli.main import main
+
+__all__ = ["main"]

@@ -1,0 +1,1 @@
+"""Products of results: Table 1 and findings, figures, animation, HTML report, OpenSim/MuJoCo exports (plotting lives only here)."""

@@ -1,0 +1,1 @@
+"""Studies: the paper's reproduction and runs over subjects."""
