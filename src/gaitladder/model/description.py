@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, asdict
 import math
-from types import MappingProxyType
+from gaitladder.frozen import FrozenMap
 from typing import Mapping
 
 from gaitladder.model.anthropometry import Anthropometry, winter_anthropometry
@@ -60,7 +60,7 @@ class Segment:
     mass_kg: float
     inertia_kgm2: float
     actuated: bool
-    points_m: Mapping[str, Vec2] = field(default_factory=lambda: MappingProxyType({}))
+    points_m: Mapping[str, Vec2] = field(default_factory=FrozenMap)
 
 
 @dataclass(frozen=True)
@@ -75,7 +75,7 @@ class Phase:
     """
 
     name: str
-    locked_rad: Mapping[str, float] = field(default_factory=lambda: MappingProxyType({}))
+    locked_rad: Mapping[str, float] = field(default_factory=FrozenMap)
 
 
 @dataclass(frozen=True)
@@ -304,14 +304,14 @@ def _stance_chain(a: Anthropometry, *, first: str, joint_in_first: Vec2, with_co
             joint_position_in_parent_m=joint_in_first,
             com_m=(0.0, l_t - sg["thigh"].com_from_proximal_m), mass_kg=sg["thigh"].mass_kg,
             inertia_kgm2=sg["thigh"].inertia_kgm2, actuated=True,
-            points_m=MappingProxyType({"knee": (0.0, 0.0), "hip": (0.0, l_t)})))
+            points_m=FrozenMap({"knee": (0.0, 0.0), "hip": (0.0, l_t)})))
         hip_parent, hip_pos = "stance_thigh", (0.0, l_t)
     else:
         hip_parent, hip_pos = first, joint_in_first
     m, com, inertia, pts = _hat(a, with_contralateral_leg=with_contralateral_leg)
     out.append(Segment(
         name="hat", parent=hip_parent, joint="stance_hip", joint_position_in_parent_m=hip_pos,
-        com_m=com, mass_kg=m, inertia_kgm2=inertia, actuated=True, points_m=MappingProxyType(pts)))
+        com_m=com, mass_kg=m, inertia_kgm2=inertia, actuated=True, points_m=FrozenMap(pts)))
     return out
 
 
@@ -324,17 +324,17 @@ def _swing_leg(a: Anthropometry) -> list[Segment]:
         Segment(name="swing_thigh", parent="hat", joint="swing_hip", joint_position_in_parent_m=(0.0, 0.0),
                 com_m=(0.0, -sg["thigh"].com_from_proximal_m), mass_kg=sg["thigh"].mass_kg,
                 inertia_kgm2=sg["thigh"].inertia_kgm2, actuated=True,
-                points_m=MappingProxyType({"hip": (0.0, 0.0), "knee": (0.0, -l_t)})),
+                points_m=FrozenMap({"hip": (0.0, 0.0), "knee": (0.0, -l_t)})),
         Segment(name="swing_shank", parent="swing_thigh", joint="swing_knee",
                 joint_position_in_parent_m=(0.0, -l_t),
                 com_m=(0.0, -sg["shank"].com_from_proximal_m), mass_kg=sg["shank"].mass_kg,
                 inertia_kgm2=sg["shank"].inertia_kgm2, actuated=True,
-                points_m=MappingProxyType({"knee": (0.0, 0.0), "ankle": (0.0, -l_s)})),
+                points_m=FrozenMap({"knee": (0.0, 0.0), "ankle": (0.0, -l_s)})),
         Segment(name="swing_foot", parent="swing_shank", joint="swing_ankle",
                 joint_position_in_parent_m=(0.0, -l_s),
                 com_m=(d_am / 2, -h_a / 2), mass_kg=sg["foot"].mass_kg,
                 inertia_kgm2=sg["foot"].inertia_kgm2, actuated=True,
-                points_m=MappingProxyType({"ankle": (0.0, 0.0), "heel": (-d_ha, -h_a),
+                points_m=FrozenMap({"ankle": (0.0, 0.0), "heel": (-d_ha, -h_a),
                                            "mtp": (d_am, -h_a), "toe": (toe, -h_a)})),
     ]
 
@@ -355,7 +355,7 @@ def build_model(number: int, *, mass_kg: float, height_m: float) -> ModelDescrip
         hip = (0.0, h_a + l_s + l_t)
         leg = Segment(name="stance_leg", parent=None, joint="ground", joint_position_in_parent_m=(0.0, 0.0),
                       com_m=com, mass_kg=m, inertia_kgm2=inertia, actuated=False,
-                      points_m=MappingProxyType({"contact": (0.0, 0.0), "ankle": (0.0, h_a),
+                      points_m=FrozenMap({"contact": (0.0, 0.0), "ankle": (0.0, h_a),
                                                  "knee": (0.0, h_a + l_s), "hip": hip}))
         segs = [leg] + _stance_chain(a, first="stance_leg", joint_in_first=hip, with_contralateral_leg=True)
         return ModelDescription(name="model1", segments=tuple(segs), phases=single, transitions=(),
@@ -365,7 +365,7 @@ def build_model(number: int, *, mass_kg: float, height_m: float) -> ModelDescrip
         knee = (0.0, h_a + l_s)
         shank = Segment(name="stance_shank", parent=None, joint="ground", joint_position_in_parent_m=(0.0, 0.0),
                         com_m=com, mass_kg=m, inertia_kgm2=inertia, actuated=False,
-                        points_m=MappingProxyType({"contact": (0.0, 0.0), "ankle": (0.0, h_a), "knee": knee}))
+                        points_m=FrozenMap({"contact": (0.0, 0.0), "ankle": (0.0, h_a), "knee": knee}))
         segs = [shank] + _stance_chain(a, first="stance_shank", joint_in_first=knee, with_contralateral_leg=True)
         return ModelDescription(name="model2", segments=tuple(segs), phases=single, transitions=(),
                                 foot_contact=None, **common)
@@ -375,16 +375,16 @@ def build_model(number: int, *, mass_kg: float, height_m: float) -> ModelDescrip
     foot = Segment(name="stance_foot", parent=None, joint="ground", joint_position_in_parent_m=(0.0, 0.0),
                    com_m=(-d_am / 2, h_a / 2), mass_kg=sg["foot"].mass_kg, inertia_kgm2=sg["foot"].inertia_kgm2,
                    actuated=False,
-                   points_m=MappingProxyType({"mtp": mtp, "ankle": ankle, "heel": heel, "toe": toe}))
+                   points_m=FrozenMap({"mtp": mtp, "ankle": ankle, "heel": heel, "toe": toe}))
     shank = Segment(name="stance_shank", parent="stance_foot", joint="stance_ankle",
                     joint_position_in_parent_m=ankle, com_m=(0.0, l_s - sg["shank"].com_from_proximal_m),
                     mass_kg=sg["shank"].mass_kg, inertia_kgm2=sg["shank"].inertia_kgm2, actuated=True,
-                    points_m=MappingProxyType({"ankle": (0.0, 0.0), "knee": (0.0, l_s)}))
+                    points_m=FrozenMap({"ankle": (0.0, 0.0), "knee": (0.0, l_s)}))
     segs = [foot, shank] + _stance_chain(a, first="stance_shank", joint_in_first=(0.0, l_s),
                                          with_contralateral_leg=(number != 5))
     if number == 5:
         segs += _swing_leg(a)
-    flat = Phase(name="foot_flat", locked_rad=MappingProxyType({"stance_foot": 0.0}))
+    flat = Phase(name="foot_flat", locked_rad=FrozenMap({"stance_foot": 0.0}))
     contact = FootContact(segment="stance_foot", heel_m=heel, mtp_m=mtp)
     if number == 3:
         phases, transitions = (flat,), ()
@@ -395,5 +395,5 @@ def build_model(number: int, *, mass_kg: float, height_m: float) -> ModelDescrip
                             transitions=transitions, foot_contact=contact, **common)
 
 
-PAPER_SUBJECT = MappingProxyType({"mass_kg": 80.0, "height_m": 1.8})
+PAPER_SUBJECT = FrozenMap({"mass_kg": 80.0, "height_m": 1.8})
 """The paper's subject: 80 kg, 1.8 m."""

@@ -80,7 +80,7 @@ import math
 import os
 import re
 import shlex
-from types import MappingProxyType
+from gaitladder.frozen import FrozenMap
 from typing import Mapping
 
 import numpy as np
@@ -99,7 +99,7 @@ FOOT_FLAT_WINDOW_PCT = (15.0, 30.0)
 JOINT_COLUMNS = ("hip_flexion_deg", "knee_flexion_deg", "ankle_dorsiflexion_deg")
 
 #: Marker roles and the names each may have in a file (after :func:`normalise_name`), side prefix optional.
-MARKER_ALIASES = MappingProxyType({
+MARKER_ALIASES = FrozenMap({
     "trunk": ("rib_cage", "ribcage", "rib", "shoulder", "trunk"),
     "hip": ("hip", "greater_trochanter", "trochanter", "gtr"),
     "knee": ("knee", "lateral_knee", "knee_lat", "lat_knee", "lfe"),
@@ -179,7 +179,7 @@ class MarkerTrajectories:
 
     def with_positions(self, positions_m: Mapping[str, np.ndarray]) -> "MarkerTrajectories":
         return MarkerTrajectories(source=self.source, time_s=self.time_s, frames=self.frames,
-                                  positions_m=MappingProxyType(dict(positions_m)))
+                                  positions_m=FrozenMap(dict(positions_m)))
 
 
 # --------------------------------------------------------------------------- readers
@@ -240,7 +240,7 @@ def read_winter_table(path, *, length_unit: str = "cm") -> MarkerTrajectories:
     data = np.asarray(rows)
     pos = {m: data[:, 2 + 2 * k: 4 + 2 * k] * scale for k, m in enumerate(markers)}
     return MarkerTrajectories(source=str(path), time_s=data[:, 1], frames=data[:, 0],
-                              positions_m=MappingProxyType(pos))
+                              positions_m=FrozenMap(pos))
 
 
 def read_marker_csv(path) -> MarkerTrajectories:
@@ -280,7 +280,7 @@ def read_marker_csv(path) -> MarkerTrajectories:
     t = data[:, header.index("time_s")]
     frames = data[:, header.index("frame")] if "frame" in header else np.arange(1, t.size + 1, dtype=float)
     pos = {normalise_name(m): data[:, [xs[m], ys[m]]] for m in xs}
-    return MarkerTrajectories(source=str(path), time_s=t, frames=frames, positions_m=MappingProxyType(pos))
+    return MarkerTrajectories(source=str(path), time_s=t, frames=frames, positions_m=FrozenMap(pos))
 
 
 def _unit_scale(unit: str, source) -> float:
@@ -361,7 +361,7 @@ def read_trc(path, *, forward_axis: str = "+x", up_axis: str = "+y") -> MarkerTr
         raise MarkerError(f"{path}: TRC file has no data rows")
     data = np.asarray(rows)
     pos = {n: _sagittal(data[:, 2 + 3 * k: 5 + 3 * k] * scale, forward_axis, up_axis) for k, n in enumerate(names)}
-    return MarkerTrajectories(source=str(path), time_s=data[:, 1], frames=data[:, 0], positions_m=MappingProxyType(pos))
+    return MarkerTrajectories(source=str(path), time_s=data[:, 1], frames=data[:, 0], positions_m=FrozenMap(pos))
 
 
 def read_c3d(path, *, forward_axis: str = "+x", up_axis: str = "+z",
@@ -409,7 +409,7 @@ def read_c3d(path, *, forward_axis: str = "+x", up_axis: str = "+z",
     frames = np.arange(first, first + n, dtype=float) + 1.0
     pos = {lab: _sagittal(pts[:3, k, :].T * scale, forward_axis, up_axis) for k, lab in enumerate(labels) if lab}
     return MarkerTrajectories(source=str(path), time_s=(frames - frames[0]) / rate, frames=frames,
-                              positions_m=MappingProxyType(pos))
+                              positions_m=FrozenMap(pos))
 
 
 def read_markers(path, **options) -> MarkerTrajectories:
@@ -841,10 +841,10 @@ def gait_table_from_markers(traj: MarkerTrajectories, *, side: str = "right", cu
     t_out = s0.time_s + pct / 100.0 * duration
     stride_angles = {c: CubicSpline(t, angles[c])(t_out) for c in JOINT_COLUMNS}
     return MarkerGaitResult(
-        source=traj.source, side=side, markers_used=MappingProxyType(dict(names)), cutoff_hz=float(cutoff_hz),
-        filtered=filt, time_s=t, joint_angles_deg=MappingProxyType(angles), foot_neutral_deg=neutral,
+        source=traj.source, side=side, markers_used=FrozenMap(dict(names)), cutoff_hz=float(cutoff_hz),
+        filtered=filt, time_s=t, joint_angles_deg=FrozenMap(angles), foot_neutral_deg=neutral,
         heel_strikes=strikes, toe_offs=offs, stride=(s0, s1), percent_stride=pct,
-        stride_angles_deg=MappingProxyType(stride_angles))
+        stride_angles_deg=FrozenMap(stride_angles))
 
 
 def write_gait_table(result: MarkerGaitResult, path) -> None:
