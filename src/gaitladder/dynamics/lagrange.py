@@ -1,483 +1,356 @@
-"""Equations of motion of any model description: Lagrange's equations derived symbolically (sympy), compiled to CasADi functions.
+"""Lagrange's equations of any model description, derived once per structure with the subject's numbers as symbols.
 
-For a model and one of its phases the generalised coordinates ``q`` (rad) are
-the free segment angles (see :mod:`gaitladder.conventions`); locked segments
-keep their phase angle. The derivation gives ``M(q) q'' = f(q, q', tau)`` with
-``tau`` the joint moments (N*m) in ``model.moment_joints`` order, and the
-kinematic outputs used everywhere: ground reaction force (N), the moment about
-the root origin that locates the centre of pressure, centre of mass (m),
-kinetic and potential energy (J).
+For a model and one of its phases the generalised coordinates ``q`` are the
+free segment angles (rad; see :mod:`gaitladder.conventions`), preceded on a
+free base (``model.root == "free"``) by the root joint's world position
+``root_x``, ``root_y`` (m). Locked segments keep their phase angle. The
+derivation gives ``M(q, p) q'' = f(q, q', tau, p)`` with ``tau`` the joint
+moments (N*m) in ``model.moment_joints`` order and ``p`` the subject's
+parameter vector (:mod:`gaitladder.dynamics.parameters`).
 
-Two forms are compiled (issue 2):
+The derivation is done in sympy with *lumped* inertial parameters as symbols
+-- the total mass, each free segment's first moment ``sum_k m_k v_ak`` and the
+pairwise inertia sums ``sum_k m_k v_ak . v_bk``, ``sum_k m_k v_ak x v_bk``
+over the segments ``k`` it carries -- so the expressions are as small as with
+numbers; the lumped symbols are then written in ``p`` inside the compiled
+CasADi functions. Lumped parameters that vanish for the zero pattern of the
+description are structural zeros. Two forms are compiled:
 
-* the implicit residual ``M(q) q'' - f`` for optimisers, and
+* the implicit residual ``M q'' - f`` for optimisers, and
 * explicit accelerations by a *numerical* linear solve of ``M q'' = f``
   (never a symbolic inverse).
 
-Derivations are cached per (description, phase), so each is done once per
-process.
+Derivations are memoised per structure key in the process and on disk, so a
+new subject of a known model costs no sympy work and no compile; binding its
+numbers (:func:`gaitladder.dynamics.equations.bind`) folds them into the
+functions as constants.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
 import functools
 import json
-import weakref
 
 import casadi as ca
 import numpy as np
-import sympy as sp
 
-from gaitladder.model.description import ModelDescription
+from gaitladder.dynamics import cache as _cache
+from gaitladder.dynamics.cache import CACHE_ENV, cache_dir
+from gaitladder.dynamics.equations import (OUTPUT_NAMES, ParametricEquations, PhaseEquations, bind)
+from gaitladder.dynamics.kinematics import forward_kinematics
+from gaitladder.dynamics.linalg import ldl_solve
+from gaitladder.dynamics.parameters import (Geometry, parameter_names, parameter_values, structure_key,
+                                            symbolic_geometry)
+
+ROOT_COORDINATES = ("root_x", "root_y")
+"""Names of the free base's generalised coordinates (m), first in ``q``."""
 
 
-@dataclass(frozen=True)
-class PhaseEquations:
-    """Derived and compiled equations of one model in one phase.
+def is_free_base(model) -> bool:
+    return getattr(model, "root", "pinned") == "free"
 
-    Attributes
-    ----------
-    model : ModelDescription
-    phase : str
-    coordinates : tuple of str
-        Free segments, whose angles (rad) form ``q`` in this order; ``n = len(coordinates)``.
-    moment_joints : tuple of str
-        Joints whose moments (N*m) form ``tau``; ``m = len(moment_joints)``.
-    q, qd, qdd, tau : sympy symbols
-        The symbols of the derivation (for printing).
-    mass_matrix : sympy.Matrix, (n, n)
-        ``M(q)``, kg*m^2.
-    forcing : sympy.Matrix, (n,)
-        ``f(q, q', tau)``, N*m: generalised forces minus velocity and gravity terms.
-    implicit : casadi.Function
-        ``(q, qd, qdd, tau) -> M q'' - f`` (n,).
-    mass_fn, forcing_fn : casadi.Function
-        ``q -> M`` and ``(q, qd, tau) -> f``.
-    accel_fn : casadi.Function
-        ``(q, qd, tau) -> q''`` by a numerical QR solve (an MX linear-solve node).
-    outputs_fn : casadi.Function
-        ``(q, qd, qdd) -> [grf_x_N, grf_y_N, cop_moment_Nm, com_x_m, com_y_m, kinetic_J, potential_J]``.
-    angles_fn : casadi.Function
-        ``q -> all segment angles`` (rad), in ``model.segment_names`` order.
-    points_fn : casadi.Function
-        ``q -> (2, P)`` world positions (m) of every joint, centre of mass and landmark, named by ``point_names``.
-    point_names : tuple of str
-        ``"<segment>.<point>"``; ``<point>`` is ``joint``, ``com`` or a landmark name.
+
+def coordinates_of(model, phase: str) -> tuple[str, ...]:
+    """Names of ``q`` in ``phase``: the root position on a free base, then the free segments."""
+    return (ROOT_COORDINATES if is_free_base(model) else ()) + tuple(model.free_segments(phase))
+
+
+# --------------------------------------------------------------------------- entry point
+
+def derive(model, phase: str) -> PhaseEquations:
+    """The equations of ``model`` in ``phase`` with the subject's numbers bound in.
+
+    Memoised on the description's value; the functions of ``p`` behind it are
+    derived once per structure (per process, and cached on disk), so another
+    subject of the same model is only a binding.
     """
-
-    model: ModelDescription
-    phase: str
-    coordinates: tuple
-    moment_joints: tuple
-    implicit: ca.Function
-    mass_fn: ca.Function
-    forcing_fn: ca.Function
-    accel_fn: ca.Function
-    outputs_fn: ca.Function
-    angles_fn: ca.Function
-    points_fn: ca.Function
-    point_names: tuple
-
-    @property
-    def n(self) -> int:
-        return len(self.coordinates)
-
-    @functools.cached_property
-    def _symbolic(self) -> dict:
-        # Derived on demand: a derivation loaded from the disk cache has only the compiled functions.
-        return _lagrange(self.model, self.phase)
-
-    @property
-    def q(self) -> tuple:
-        return self._symbolic["q"]
-
-    @property
-    def qd(self) -> tuple:
-        return self._symbolic["qd"]
-
-    @property
-    def qdd(self) -> tuple:
-        return self._symbolic["qdd"]
-
-    @property
-    def tau(self) -> tuple:
-        return self._symbolic["tau"]
-
-    @property
-    def mass_matrix(self) -> sp.Matrix:
-        return self._symbolic["mass"]
-
-    @property
-    def forcing(self) -> sp.Matrix:
-        return self._symbolic["forcing"]
-
-    def accelerations(self, q, qd, tau) -> np.ndarray:
-        """Generalised accelerations (rad/s^2), shape (n,), from ``M q'' = f`` by a numerical solve."""
-        m = np.asarray(self.mass_fn(q))
-        f = np.asarray(self.forcing_fn(q, qd, tau)).ravel()
-        return np.linalg.solve(m, f)
-
-    @functools.cached_property
-    def accel_sx_fn(self) -> ca.Function:
-        """``(q, qd, tau) -> q''`` (rad/s^2) as one straight-line SX function, for compiling to C.
-
-        The same numerical solve of ``M q'' = f`` as :attr:`accel_fn`, written
-        out as the operations of an LDL^T factorisation of ``M`` done at every
-        call (never a symbolic inverse). ``M`` is symmetric positive definite
-        (it is twice the kinetic energy form), so no pivoting is needed; the
-        result agrees with ``accel_fn`` to rounding.
-        """
-        n, m = self.n, len(self.moment_joints)
-        q, qd, tau = ca.SX.sym("q", n), ca.SX.sym("qd", n), ca.SX.sym("tau", m)
-        qdd = ldl_solve(self.mass_fn(q), self.forcing_fn(q, qd, tau))
-        return ca.Function("accelerations_sx", [q, qd, tau], [qdd], ["q", "qd", "tau"], ["qdd"])
-
-
-def ldl_solve(a, b):
-    """Solve ``a x = b`` for a symmetric positive definite CasADi ``a`` (n, n) by LDL^T, as expressions of its entries.
-
-    Returns the (n, 1) solution. The factorisation is the textbook one (no
-    pivoting: ``a`` must be positive definite, as a mass matrix is); what is
-    built is the sequence of arithmetic of the factorisation and the two
-    triangular solves, evaluated numerically whenever the expression is.
-    """
-    n = a.shape[0]
-    if n == 0:
-        return ca.SX(0, 1) if isinstance(a, ca.SX) else ca.MX(0, 1)
-    low = [[None] * n for _ in range(n)]
-    diag = [None] * n
-    for j in range(n):
-        d = a[j, j]
-        for k in range(j):
-            d = d - low[j][k] * low[j][k] * diag[k]
-        diag[j] = d
-        for i in range(j + 1, n):
-            s = a[i, j]
-            for k in range(j):
-                s = s - low[i][k] * low[j][k] * diag[k]
-            low[i][j] = s / d
-    z = [None] * n
-    for i in range(n):
-        s = b[i]
-        for k in range(i):
-            s = s - low[i][k] * z[k]
-        z[i] = s
-    x = [None] * n
-    for i in reversed(range(n)):
-        s = z[i] / diag[i]
-        for k in range(i + 1, n):
-            s = s - low[k][i] * x[k]
-        x[i] = s
-    return ca.vertcat(*x)
-
-
-def derive(model: ModelDescription, phase: str) -> PhaseEquations:
-    """Derive (once per process) and compile the equations of ``model`` in ``phase``.
-
-    Memoised twice: on the description object itself (a dictionary look-up, for
-    hot loops) and on its content (a JSON dump, so equal descriptions share one
-    derivation, and the disk cache).
-    """
-    hit = _BY_OBJECT.get((id(model), phase))
-    if hit is not None and hit[0]() is model:
-        return hit[1]
+    try:
+        key = (model, phase)
+        hash(key)
+    except TypeError:  # a user description with unhashable fields: key on its content
+        key = (json.dumps(model.to_dict(), sort_keys=True), phase)
+    hit = _BOUND.get(key)
+    if hit is not None:
+        return hit
     model.phase(phase)  # raises with the list of phases when unknown
-    key = json.dumps(model.to_dict(), sort_keys=True)
-    eq = _derive_cached(key, phase, _Holder(model))
-    for k in [k for k, (ref, _) in _BY_OBJECT.items() if ref() is None]:
-        del _BY_OBJECT[k]
-    _BY_OBJECT[(id(model), phase)] = (weakref.ref(model), eq)
+    eq = bind(parametric(model, phase), model, parameter_values(model))
+    if len(_BOUND) >= 256:
+        _BOUND.pop(next(iter(_BOUND)))
+    _BOUND[key] = eq
     return eq
 
 
-_BY_OBJECT: dict = {}
-"""(id(model), phase) -> (weak reference to the model, PhaseEquations)."""
+_BOUND: dict = {}
+"""(description, phase) -> PhaseEquations (by value: equal descriptions share the entry)."""
+_PARAMETRIC: dict = {}
+"""structure key -> ParametricEquations."""
 
 
-class _Holder:
-    """Carries the model through the lru_cache without taking part in the key."""
-
-    def __init__(self, model):
-        self.model = model
-
-    def __hash__(self):
-        return 0
-
-    def __eq__(self, other):
-        return True
-
-
-@functools.lru_cache(maxsize=64)
-def _derive_cached(key: str, phase: str, holder: _Holder) -> PhaseEquations:
-    path = _cache_path(key, phase)
+def parametric(model, phase: str) -> ParametricEquations:
+    """The functions of ``p`` for the structure of ``model`` in ``phase``: from memory, the disk cache, or derived."""
+    key = structure_key(model, phase)
+    hit = _PARAMETRIC.get(key)
+    if hit is not None:
+        return hit
+    path = _cache.entry_path(key)
+    par = None
     if path is not None and path.is_file():
         try:
-            return _load(holder.model, phase, path)
+            par = _check(ParametricEquations.from_json(_cache.read_entry(path)), model, phase, key)
         except Exception:  # a stale or damaged cache entry is rebuilt, never trusted
-            pass
-    eq = _derive(holder.model, phase)
-    if path is not None:
-        _save(eq, path)
-    return eq
+            par = None
+    if par is None:
+        par = derive_parametric(model, phase, key)
+        if path is not None:
+            _cache.write_entry(path, par.to_json())
+    _PARAMETRIC[key] = par
+    return par
 
 
-_FUNCTIONS = ("implicit", "mass_fn", "forcing_fn", "accel_fn", "outputs_fn", "angles_fn", "points_fn")
-CACHE_ENV = "GAITLADDER_CACHE_DIR"
-"""Directory of cached derivations and compiled code (default ``$XDG_CACHE_HOME/gaitladder``); ``off`` disables."""
-
-
-def cache_dir():
-    """The cache directory (``GAITLADDER_CACHE_DIR``, else ``$XDG_CACHE_HOME/gaitladder``); None when set to ``off``."""
-    import os
-    from pathlib import Path
-    base = os.environ.get(CACHE_ENV)
-    if base == "off":
-        return None
-    return Path(base) if base else Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "gaitladder"
-
-
-def _cache_path(key: str, phase: str):
-    import hashlib
-    from pathlib import Path
-    from gaitladder import __version__
-    root = cache_dir()
-    if root is None:
-        return None
-    source = hashlib.sha256(Path(__file__).read_bytes()).hexdigest()  # a changed derivation never reads old entries
-    digest = hashlib.sha256("|".join([key, phase, __version__, ca.__version__, sp.__version__, source]).encode())
-    digest = digest.hexdigest()
-    return root / f"derive-{digest[:32]}.json"
-
-
-def _save(eq: PhaseEquations, path) -> None:
-    """Store the compiled functions (best effort: an unwritable cache only costs the next derivation)."""
-    import os
-    import tempfile
-    data = {name: getattr(eq, name).serialize() for name in _FUNCTIONS}
-    data.update(coordinates=list(eq.coordinates), moment_joints=list(eq.moment_joints),
-                point_names=list(eq.point_names))
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
-        with os.fdopen(fd, "w") as fh:
-            json.dump(data, fh)
-        os.replace(tmp, path)
-    except OSError:
-        pass
-
-
-def _load(model: ModelDescription, phase: str, path) -> PhaseEquations:
-    data = json.loads(path.read_text())
-    if tuple(data["coordinates"]) != model.free_segments(phase) or tuple(data["moment_joints"]) != model.moment_joints:
+def _check(par: ParametricEquations, model, phase: str, key: str) -> ParametricEquations:
+    if (par.structure_key != key or par.coordinates != coordinates_of(model, phase)
+            or par.moment_joints != tuple(model.moment_joints) or par.parameter_names != parameter_names(model)):
         raise ValueError("cache entry does not match the model")
-    funcs = {name: ca.Function.deserialize(data[name]) for name in _FUNCTIONS}
-    return PhaseEquations(model=model, phase=phase, coordinates=tuple(data["coordinates"]),
-                          moment_joints=tuple(data["moment_joints"]), point_names=tuple(data["point_names"]), **funcs)
+    return par
 
+
+# --------------------------------------------------------------------------- the sympy step
 
 def _sym(prefix, names):
+    import sympy as sp
     return tuple(sp.Symbol(f"{prefix}_{n}", real=True) for n in names)
 
 
-def _chains(model: ModelDescription):
-    """For each segment k: list of (ancestor a, vector in a's frame from a's joint toward k's COM), root first."""
-    by_name = {s.name: s for s in model.segments}
-    chains = {}
-    for s in model.segments:
-        path = []
-        child = s
-        while child.parent is not None:
-            path.append((child.parent, child.joint_position_in_parent_m))
-            child = by_name[child.parent]
-        chains[s.name] = list(reversed(path)) + [(s.name, s.com_m)]
-    return chains
+def _carried(model):
+    """For each segment a: {k: the vector (in a's frame) from a's joint toward k's COM} over the segments k a carries."""
+    children_path = {}
+    for s in model.segments:  # path of segment names from the root to s
+        children_path[s.name] = (children_path[s.parent] if s.parent else ()) + (s.name,)
+    return {a: {k: path[path.index(a) + 1] if path[-1] != a else None
+                for k, path in children_path.items() if a in path}
+            for a in model.segment_names}
 
 
-def _lagrange(model: ModelDescription, phase: str) -> dict:
-    """Lagrange's equations of ``model`` in ``phase`` (sympy): symbols, mass matrix and forcing."""
-    locked = model.phase(phase).locked_rad
-    free = model.free_segments(phase)
-    joints = model.moment_joints
-    q, qd, qdd = _sym("theta", free), _sym("omega", free), _sym("alpha", free)
-    tau = _sym("tau", joints)
-    theta = {n: (q[free.index(n)] if n in free else sp.Float(locked[n])) for n in model.segment_names}
-    segs = {s.name: s for s in model.segments}
-    chains = _chains(model)
-    g = model.gravity_mps2
+def _lagrange(model, phase: str) -> dict:
+    """Lagrange's equations of the structure of ``model`` in ``phase`` (sympy), in lumped parameter symbols.
 
-    # Mass matrix in closed form: M_ab = sum_k m_k p_ak . R(theta_b - theta_a) p_bk (+ I_a on the diagonal).
-    n = len(free)
+    Returns symbols ``q``, ``qd``, ``qdd``, ``tau``, the mass matrix ``mass``
+    (n, n) and forcing ``forcing`` (n,) in the lumped symbols, ``lumped``
+    (lumped symbol -> its expression in the raw parameter symbols) and ``raw``
+    (the raw parameter symbols, in ``parameter_names`` order).
+    """
+    import sympy as sp
+    coords = coordinates_of(model, phase)
+    free = tuple(model.free_segments(phase))
+    names = parameter_names(model)
+    raw = tuple(sp.Symbol(f"p_{i}", real=True) for i in range(len(names)))
+    geo = Geometry(model, dict(zip(names, raw)))
+    q = _sym("theta", free)
+    qd, qdd = _sym("omega", free), _sym("alpha", free)
+    if is_free_base(model):
+        q = (sp.Symbol("x_root", real=True), sp.Symbol("y_root", real=True)) + q
+        qd = (sp.Symbol("vx_root", real=True), sp.Symbol("vy_root", real=True)) + qd
+        qdd = (sp.Symbol("ax_root", real=True), sp.Symbol("ay_root", real=True)) + qdd
+    tau = _sym("tau", model.moment_joints)
+    theta = dict(zip(free, q[len(coords) - len(free):]))
+    lumped = {}
+
+    def lump(label, expr):
+        """A symbol standing for ``expr`` (raw parameters), or 0 when ``expr`` is structurally zero."""
+        expr = sp.expand(expr)
+        if expr == 0:
+            return sp.Integer(0)
+        sym = sp.Symbol(label, real=True)
+        lumped[sym] = expr
+        return sym
+
+    carried = _carried(model)
+
+    def vec(a, k):
+        nxt = carried[a][k]
+        return geo.com(a) if nxt is None else geo.joint(nxt)
+
+    mass_total = lump("m_total", sum(geo.mass(k) for k in model.segment_names))
+    first = {}
+    for a in free:
+        mx = sum(geo.mass(k) * vec(a, k)[0] for k in carried[a])
+        my = sum(geo.mass(k) * vec(a, k)[1] for k in carried[a])
+        first[a] = (lump(f"mx_{a}", mx), lump(f"my_{a}", my))
+
+    n = len(coords)
+    nb = n - len(free)  # 2 root coordinates on a free base, else 0
     mass = sp.zeros(n, n)
     for i, a in enumerate(free):
         for j, b in enumerate(free):
-            c_ab = s_ab = 0.0
-            for k, chain in chains.items():
-                va = dict(chain).get(a)
-                vb = dict(chain).get(b)
-                if va is None or vb is None:
-                    continue
-                m_k = segs[k].mass_kg
-                c_ab += m_k * (va[0] * vb[0] + va[1] * vb[1])
-                s_ab += m_k * (va[0] * vb[1] - va[1] * vb[0])
-            d = theta[b] - theta[a]
-            entry = sp.Float(c_ab) * sp.cos(d) - sp.Float(s_ab) * sp.sin(d) if i != j else sp.Float(c_ab)
+            if j < i:
+                continue
+            both = [k for k in carried[a] if k in carried[b]]
+            dot = sum(geo.mass(k) * (vec(a, k)[0] * vec(b, k)[0] + vec(a, k)[1] * vec(b, k)[1]) for k in both)
             if i == j:
-                entry += sp.Float(segs[a].inertia_kgm2)
-            mass[i, j] = entry
+                mass[nb + i, nb + i] = lump(f"J_{a}", dot + geo.inertia(a))
+                continue
+            crs = sum(geo.mass(k) * (vec(a, k)[0] * vec(b, k)[1] - vec(a, k)[1] * vec(b, k)[0]) for k in both)
+            d = theta[b] - theta[a]
+            entry = lump(f"C_{a}_{b}", dot) * sp.cos(d) - lump(f"S_{a}_{b}", crs) * sp.sin(d)
+            mass[nb + i, nb + j] = mass[nb + j, nb + i] = entry
+    if nb:
+        mass[0, 0] = mass[1, 1] = mass_total
+        for i, a in enumerate(free):
+            mx, my = first[a]
+            c, s = sp.cos(theta[a]), sp.sin(theta[a])
+            mass[0, nb + i] = mass[nb + i, 0] = -s * mx - c * my  # d/dtheta of the x of R(theta) (mx, my)
+            mass[1, nb + i] = mass[nb + i, 1] = c * mx - s * my
 
-    # Potential energy V = g sum_k m_k y_k.
-    com = {k: _position(chains[k], theta, model.root_origin_m) for k in model.segment_names}
-    potential = sum(g * segs[k].mass_kg * com[k][1] for k in model.segment_names)
+    # Potential energy V = g sum_k m_k y_k = g (m_total y_root + sum_a [R(theta_a) (mx_a, my_a)]_y) + const.
+    g = lump("g", geo.gravity)
+    potential = sum(sp.sin(theta[a]) * first[a][0] + sp.cos(theta[a]) * first[a][1] for a in free)
+    if nb:
+        potential += mass_total * q[1]
+    potential = g * potential
 
     # Generalised forces of the joint moments: tau acts +1 on the child, -1 on the parent.
-    qdvec = sp.Matrix(qd)
-    work_rate = sum(t * (theta[s.name] - theta[s.parent]) for t, s in
-                    zip(tau, (s for s in model.segments if s.actuated)))
-    gen_force = sp.Matrix([sp.diff(work_rate, qi) for qi in q])
+    angle = {name: theta.get(name, sp.Float(model.phase(phase).locked_rad.get(name, 0.0)))
+             for name in model.segment_names}
+    work_rate = sum((t * (angle[s.name] - angle[s.parent]) for t, s in
+                     zip(tau, (s for s in model.segments if s.actuated))), sp.Integer(0))
+    gen_force = [sp.diff(work_rate, qi) for qi in q]
 
     # Lagrange: d/dt(dT/dq') - dT/dq + dV/dq = Q  with T = 1/2 q'^T M q'.
+    qdvec = sp.Matrix(qd)
     kinetic = (qdvec.T * mass * qdvec)[0, 0] / 2
     mqd = mass * qdvec
-    mdot_qd = sp.Matrix([sum(sp.diff(mqd[i], q[k]) * qd[k] for k in range(n)) for i in range(n)])
-    dT_dq = sp.Matrix([sp.diff(kinetic, qi) for qi in q])
-    dV_dq = sp.Matrix([sp.diff(potential, qi) for qi in q])
-    forcing = sp.Matrix([sp.expand(gen_force[i] - mdot_qd[i] + dT_dq[i] - dV_dq[i]) for i in range(n)])
+    mdot_qd = [sum(sp.diff(mqd[i], q[k]) * qd[k] for k in range(n)) for i in range(n)]
+    forcing = sp.Matrix([sp.expand(gen_force[i] - mdot_qd[i] + sp.diff(kinetic, q[i]) - sp.diff(potential, q[i]))
+                         for i in range(n)])
+    return {"q": q, "qd": qd, "qdd": qdd, "tau": tau, "mass": mass, "forcing": forcing, "lumped": lumped,
+            "raw": raw}
 
-    return {"q": q, "qd": qd, "qdd": qdd, "tau": tau, "mass": mass, "forcing": forcing, "theta": theta}
 
-
-def _derive(model: ModelDescription, phase: str) -> PhaseEquations:
+def numeric_symbolic(model, phase: str) -> dict:
+    """The sympy equations of ``model`` in ``phase`` with the subject's numbers substituted (for printing)."""
+    import sympy as sp
     sym = _lagrange(model, phase)
-    free = model.free_segments(phase)
-    joints = model.moment_joints
-    q, qd, tau, mass, forcing, theta = (sym[k] for k in ("q", "qd", "tau", "mass", "forcing", "theta"))
-    n = len(free)
-    # ---- compile to CasADi
+    values = {r: sp.Float(v) for r, v in zip(sym["raw"], parameter_values(model))}
+    lumped = {s: sp.Float(float(e.xreplace(values))) for s, e in sym["lumped"].items()}
+    mass = sym["mass"].xreplace(lumped)
+    forcing = sp.Matrix([sp.expand(e.xreplace(lumped)) for e in sym["forcing"]])
+    return {**sym, "mass": mass, "forcing": forcing}
+
+
+# --------------------------------------------------------------------------- compiling to CasADi
+
+def derive_parametric(model, phase: str, key: str | None = None) -> ParametricEquations:
+    """Derive (sympy) and compile (CasADi) the equations of the structure of ``model`` in ``phase``."""
+    from gaitladder.dynamics.symbolic import SympyToCasadi
+    sym = _lagrange(model, phase)
+    coords = coordinates_of(model, phase)
+    joints = tuple(model.moment_joints)
+    names = parameter_names(model)
+    n, m, P = len(coords), len(joints), len(names)
     cq, cqd, cqdd = ca.SX.sym("q", n), ca.SX.sym("qd", n), ca.SX.sym("qdd", n)
-    ctau = ca.SX.sym("tau", len(joints))
-    subs = {**dict(zip(q, ca.vertsplit(cq))), **dict(zip(qd, ca.vertsplit(cqd))),
-            **dict(zip(tau, ca.vertsplit(ctau)))}
-    to_ca = _SympyToCasadi(subs)
+    ctau, cp = ca.SX.sym("tau", m), ca.SX.sym("p", P)
+    subs = {**dict(zip(sym["q"], ca.vertsplit(cq))), **dict(zip(sym["qd"], ca.vertsplit(cqd))),
+            **dict(zip(sym["tau"], ca.vertsplit(ctau))), **dict(zip(sym["raw"], ca.vertsplit(cp)))}
+    to_ca = SympyToCasadi(subs)
+    for s, e in sym["lumped"].items():
+        subs[s] = to_ca(e)
     c_mass = ca.SX(n, n)
     for i in range(n):
         for j in range(n):
-            c_mass[i, j] = to_ca(mass[i, j])
-    c_forcing = ca.vertcat(*[to_ca(e) for e in forcing])
-    mass_fn = ca.Function("mass_matrix", [cq], [c_mass], ["q"], ["M"])
-    forcing_fn = ca.Function("forcing", [cq, cqd, ctau], [c_forcing], ["q", "qd", "tau"], ["f"])
-    implicit = ca.Function("implicit", [cq, cqd, cqdd, ctau], [ca.mtimes(c_mass, cqdd) - c_forcing],
-                           ["q", "qd", "qdd", "tau"], ["residual"])
-    mq, mqd_, mtau = ca.MX.sym("q", n), ca.MX.sym("qd", n), ca.MX.sym("tau", len(joints))
-    accel = ca.solve(mass_fn(mq), forcing_fn(mq, mqd_, mtau), "qr")
-    accel_fn = ca.Function("accelerations", [mq, mqd_, mtau], [accel], ["q", "qd", "tau"], ["qdd"])
+            c_mass[i, j] = to_ca(sym["mass"][i, j])
+    c_forcing = ca.vertcat(*[to_ca(e) for e in sym["forcing"]])
+    mass_p = ca.Function("mass_matrix_p", [cq, cp], [c_mass], ["q", "p"], ["M"])
+    forcing_p = ca.Function("forcing_p", [cq, cqd, ctau, cp], [c_forcing], ["q", "qd", "tau", "p"], ["f"])
+    implicit_p = ca.Function("implicit_p", [cq, cqd, cqdd, ctau, cp], [ca.mtimes(c_mass, cqdd) - c_forcing],
+                             ["q", "qd", "qdd", "tau", "p"], ["residual"])
+    mq, mqd, mtau, mp = ca.MX.sym("q", n), ca.MX.sym("qd", n), ca.MX.sym("tau", m), ca.MX.sym("p", P)
+    accel = ca.solve(mass_p(mq, mp), forcing_p(mq, mqd, mtau, mp), "qr")
+    accel_p = ca.Function("accelerations_p", [mq, mqd, mtau, mp], [accel], ["q", "qd", "tau", "p"], ["qdd"])
 
-    c_theta = {k: (to_ca(v) if k in free else float(v)) for k, v in theta.items()}
-    angles_fn = ca.Function("angles", [cq], [ca.vertcat(*[c_theta[k] for k in model.segment_names])])
-    outputs_fn, points_fn, point_names = _kinematic_functions(model, c_theta, cq, cqd, cqdd, n)
-    eq = PhaseEquations(
-        model=model, phase=phase, coordinates=free, moment_joints=joints, implicit=implicit, mass_fn=mass_fn, forcing_fn=forcing_fn,
-        accel_fn=accel_fn, outputs_fn=outputs_fn, angles_fn=angles_fn, points_fn=points_fn,
-        point_names=point_names)
-    eq.__dict__["_symbolic"] = sym  # already derived: keep it for printing
-    return eq
-
-
-def _rot(angle, v, lib):
-    c, s = lib.cos(angle), lib.sin(angle)
-    return (c * v[0] - s * v[1], s * v[0] + c * v[1])
-
-
-def _position(chain, theta, origin):
-    x, y = sp.Float(origin[0]), sp.Float(origin[1])
-    for seg, vec in chain:
-        dx, dy = _rot(theta[seg], vec, sp)
-        x, y = x + dx, y + dy
-    return (x, y)
+    angles = segment_angles(model, phase, cq)
+    angles_fn = ca.Function("angles", [cq], [ca.vertcat(*[angles[k] for k in model.segment_names])], ["q"], ["angles"])
+    geo = symbolic_geometry(model, ca.vertsplit(cp))
+    root = (cq[0], cq[1]) if is_free_base(model) else None
+    pose = forward_kinematics(model, angles, root_m=root, geometry=geo)
+    named = pose.named()
+    points = ca.horzcat(*[ca.vertcat(x, y) for x, y in named.values()])
+    points_p = ca.Function("points_p", [cq, cp], [points], ["q", "p"], ["points"])
+    outputs = _outputs(model, pose, angles, geo, cq, cqd, cqdd)
+    outputs_p = ca.Function("outputs_p", [cq, cqd, cqdd, cp], [outputs], ["q", "qd", "qdd", "p"], ["out"])
+    extra = {}
+    if getattr(model.phase(phase), "contacts", ()):
+        from gaitladder.dynamics.constraints import contact_functions
+        extra = contact_functions(model, phase, pose, cq, cqd, cp)
+    return ParametricEquations(
+        structure_key=key or structure_key(model, phase), phase=phase, coordinates=coords, moment_joints=joints,
+        parameter_names=names, point_names=tuple(named), implicit_p=implicit_p, mass_p=mass_p,
+        forcing_p=forcing_p, accel_p=accel_p, outputs_p=outputs_p, points_p=points_p, angles=angles_fn,
+        extra=extra)
 
 
-def _kinematic_functions(model, c_theta, cq, cqd, cqdd, n):
-    """World points, GRF, COP moment, COM and energies as CasADi functions of the free coordinates."""
-    segs = model.segments
-    joint_pos = {}
-    points, names = [], []
-    com_pos, omega, alpha = {}, {}, {}
-    for s in segs:
-        if s.parent is None:
-            jp = (ca.SX(model.root_origin_m[0]), ca.SX(model.root_origin_m[1]))
-        else:
-            px, py = joint_pos[s.parent]
-            dx, dy = _rot(c_theta[s.parent], s.joint_position_in_parent_m, ca)
-            jp = (px + dx, py + dy)
-        joint_pos[s.name] = jp
-        cx, cy = _rot(c_theta[s.name], s.com_m, ca)
-        com_pos[s.name] = ca.vertcat(jp[0] + cx, jp[1] + cy)
-        points += [ca.vertcat(*jp), com_pos[s.name]]
-        names += [f"{s.name}.joint", f"{s.name}.com"]
-        for label, v in s.points_m.items():
-            vx, vy = _rot(c_theta[s.name], v, ca)
-            points.append(ca.vertcat(jp[0] + vx, jp[1] + vy))
-            names.append(f"{s.name}.{label}")
-        th = ca.SX(c_theta[s.name]) if isinstance(c_theta[s.name], float) else c_theta[s.name]
-        omega[s.name] = ca.jtimes(th, cq, cqd) if n else ca.SX(0)
-        alpha[s.name] = ca.jtimes(omega[s.name], ca.vertcat(cq, cqd), ca.vertcat(cqd, cqdd)) if n else ca.SX(0)
-    g = model.gravity_mps2
-    grf = ca.SX.zeros(2)
-    cop_moment = ca.SX(0)
-    kinetic = ca.SX(0)
-    potential = ca.SX(0)
+def segment_angles(model, phase: str, q) -> dict:
+    """Every segment's angle (rad) as an entry of the CasADi ``q`` or its locked value (float)."""
+    coords = coordinates_of(model, phase)
+    locked = model.phase(phase).locked_rad
+    return {k: (q[coords.index(k)] if k in coords else float(locked[k])) for k in model.segment_names}
+
+
+def _outputs(model, pose, angles, geo, cq, cqd, cqdd):
+    """GRF (N), moment about the root origin locating the COP (N*m), COM (m), kinetic and potential energy (J)."""
+    qq, vv = ca.vertcat(cq, cqd), ca.vertcat(cqd, cqdd)
+    g = geo.gravity
+    ox, oy = geo.origin
+    grf, cop_moment, kinetic, potential = ca.SX.zeros(2), ca.SX(0), ca.SX(0), ca.SX(0)
     com_total = ca.SX.zeros(2)
-    ox, oy = model.root_origin_m
-    for s in segs:
-        r = com_pos[s.name]
-        v = ca.jtimes(r, cq, cqd) if n else ca.SX.zeros(2)
-        a = ca.jtimes(v, ca.vertcat(cq, cqd), ca.vertcat(cqd, cqdd)) if n else ca.SX.zeros(2)
-        force = s.mass_kg * (a + ca.vertcat(0, g))  # = m (a - g_vec): the share of the GRF
+    for s in model.segments:
+        r = ca.vertcat(*pose.coms[s.name])
+        v = ca.jtimes(r, cq, cqd)
+        a = ca.jtimes(v, qq, vv)
+        th = ca.SX(angles[s.name])
+        omega = ca.jtimes(th, cq, cqd)
+        alpha = ca.jtimes(omega, qq, vv)
+        mass, inertia = geo.mass(s.name), geo.inertia(s.name)
+        force = mass * (a + ca.vertcat(0, g))  # = m (a - g_vec): the segment's share of the GRF
         grf += force
-        rx, ry = r[0] - ox, r[1] - oy
-        cop_moment += rx * force[1] - ry * force[0] + s.inertia_kgm2 * alpha[s.name]
-        kinetic += 0.5 * s.mass_kg * ca.dot(v, v) + 0.5 * s.inertia_kgm2 * omega[s.name] ** 2
-        potential += s.mass_kg * g * r[1]
-        com_total += s.mass_kg * r
-    com_total /= model.total_mass_kg
-    outputs = ca.vertcat(grf, cop_moment, com_total, kinetic, potential)
-    outputs_fn = ca.Function("outputs", [cq, cqd, cqdd], [outputs], ["q", "qd", "qdd"], ["out"])
-    points_fn = ca.Function("points", [cq], [ca.horzcat(*points)], ["q"], ["points"])
-    return outputs_fn, points_fn, tuple(names)
+        cop_moment += (r[0] - ox) * force[1] - (r[1] - oy) * force[0] + inertia * alpha
+        kinetic += 0.5 * mass * ca.dot(v, v) + 0.5 * inertia * omega ** 2
+        potential += mass * g * r[1]
+        com_total += mass * r
+    total = sum((geo.mass(s.name) for s in model.segments), ca.SX(0))
+    return ca.vertcat(grf, cop_moment, com_total / total, kinetic, potential)
 
 
-OUTPUT_NAMES = ("grf_x_N", "grf_y_N", "cop_moment_Nm", "com_x_m", "com_y_m", "kinetic_energy_J",
-                "potential_energy_J")
-"""Rows of ``PhaseEquations.outputs_fn``. The centre of pressure is ``root_x + cop_moment / grf_y`` (m)."""
+# --------------------------------------------------------------------------- compatibility helpers
+
+_FUNCTIONS = ("implicit", "mass_fn", "forcing_fn", "accel_fn", "outputs_fn", "angles_fn", "points_fn")
+"""The bound functions of a PhaseEquations."""
 
 
-class _SympyToCasadi:
-    """Convert sympy expressions (Add, Mul, Pow, sin, cos, numbers, symbols) to CasADi SX, sharing subtrees."""
+def _derive(model, phase: str) -> PhaseEquations:
+    """A from-scratch derivation of ``model`` in ``phase`` (no memo, no disk cache), bound to its numbers."""
+    model.phase(phase)
+    return bind(derive_parametric(model, phase), model, parameter_values(model))
 
-    def __init__(self, subs):
-        self.subs = subs
-        self.memo = {}
 
-    def __call__(self, expr):
-        if expr in self.memo:
-            return self.memo[expr]
-        out = self._convert(expr)
-        self.memo[expr] = out
-        return out
+def _cache_path(key: str, phase: str):
+    """The cache file for a structure key string (and phase)."""
+    import hashlib
+    root = cache_dir()
+    if root is None:
+        return None
+    return _cache.entry_path(hashlib.sha256(f"{key}|{phase}".encode()).hexdigest())
 
-    def _convert(self, e):
-        if e.is_Symbol:
-            return self.subs[e]
-        if e.is_Number:
-            return ca.SX(float(e))
-        args = [self(a) for a in e.args]
-        if e.is_Add:
-            return functools.reduce(lambda x, y: x + y, args)
-        if e.is_Mul:
-            return functools.reduce(lambda x, y: x * y, args)
-        if e.is_Pow:
-            return args[0] ** args[1]
-        if isinstance(e, sp.sin):
-            return ca.sin(args[0])
-        if isinstance(e, sp.cos):
-            return ca.cos(args[0])
-        raise TypeError(f"cannot convert {type(e).__name__} to CasADi")
+
+def _save(eq: PhaseEquations, path) -> None:
+    """Store the shared functions of ``eq`` (best effort)."""
+    _cache.write_entry(path, eq.parametric.to_json())
+
+
+def _load(model, phase: str, path) -> PhaseEquations:
+    """``model``'s equations in ``phase`` from a cache file written by :func:`_save`."""
+    par = ParametricEquations.from_json(_cache.read_entry(path))
+    _check(par, model, phase, par.structure_key)
+    return bind(par, model, parameter_values(model))
+
+
+__all__ = ["OUTPUT_NAMES", "PhaseEquations", "ParametricEquations", "derive", "parametric", "derive_parametric",
+           "coordinates_of", "segment_angles", "ldl_solve", "CACHE_ENV", "cache_dir", "ROOT_COORDINATES"]
