@@ -1,7 +1,8 @@
 """Newton-Euler inverse dynamics of any model description: joint forces and moments, GRF and COP from segment kinematics.
 
 This is the project's independent cross-check of :mod:`gaitladder.dynamics.lagrange`: it
-uses numpy only (no sympy, no CasADi, nothing from the Lagrange derivation).
+uses numpy only (no sympy, no CasADi, no energy or mass matrix); only the
+positions come from the shared :mod:`gaitladder.dynamics.kinematics`.
 From every segment's absolute angle, angular velocity and angular acceleration
 it computes the tree kinematics (joint and centre-of-mass accelerations), then
 walks the tree from the leaves to the root, solving each segment's free-body
@@ -23,6 +24,7 @@ from typing import Sequence
 
 import numpy as np
 
+from gaitladder.dynamics.kinematics import forward_kinematics
 from gaitladder.model.description import ModelDescription
 
 LOCK_TOLERANCE_RAD = 1e-9
@@ -74,10 +76,9 @@ class InverseDynamicsResult:
     com_accelerations_mps2: np.ndarray
 
 
-def _rotate(angle_rad: np.ndarray, vec) -> np.ndarray:
-    """World components (N, 2) of the local vector ``vec`` rotated by ``angle_rad`` (N,)."""
-    c, s = np.cos(angle_rad), np.sin(angle_rad)
-    return np.stack([c * vec[0] - s * vec[1], s * vec[0] + c * vec[1]], axis=-1)
+def _stacked(xy, n: int) -> np.ndarray:
+    """An (x, y) pair of scalars or (N,) arrays as an (N, 2) array."""
+    return np.stack([np.broadcast_to(np.asarray(c, dtype=float), (n,)) for c in xy], axis=-1)
 
 
 def _cross(r: np.ndarray, f: np.ndarray) -> np.ndarray:
@@ -175,22 +176,21 @@ def inverse_dynamics(model: ModelDescription, angles_rad, velocities_rps, accele
     index = {s.name: i for i, s in enumerate(segs)}
     g_up = np.array([0.0, model.gravity_mps2])  # -gravity: m (a - g_vec) = m (a + g_up)
 
-    # Forward pass (root to leaves): joint positions and accelerations, COM positions and accelerations.
-    joint_pos, joint_acc = {}, {}
-    com_pos, com_acc = {}, {}
-    origin = np.broadcast_to(np.asarray(model.root_origin_m, dtype=float), (n, 2))
+    # Positions from the one forward kinematics; accelerations by the rigid-body rule, root to leaves:
+    # a_point = a_joint + alpha k x r - omega^2 r, with r the point relative to the segment's joint.
+    pose = forward_kinematics(model, {nm: theta[:, i] for i, nm in enumerate(names)})
+    joint_pos = {k: _stacked(v, n) for k, v in pose.joints.items()}
+    com_pos = {k: _stacked(v, n) for k, v in pose.coms.items()}
+    joint_acc, com_acc = {}, {}
     for i, s in enumerate(segs):
         if s.parent is None:
-            # The root pivots on the ground: its joint is fixed in the world.
-            p, a = origin.copy(), np.zeros((n, 2))
+            a = np.zeros((n, 2))  # the root pivots on the ground: its joint is fixed in the world
         else:
             k = index[s.parent]
-            r = _rotate(theta[:, k], s.joint_position_in_parent_m)
-            p = joint_pos[s.parent] + r
+            r = joint_pos[s.name] - joint_pos[s.parent]
             a = joint_acc[s.parent] + alpha[:, k, None] * _perp(r) - omega[:, k, None] ** 2 * r
-        joint_pos[s.name], joint_acc[s.name] = p, a
-        r = _rotate(theta[:, i], s.com_m)
-        com_pos[s.name] = p + r
+        joint_acc[s.name] = a
+        r = com_pos[s.name] - joint_pos[s.name]
         com_acc[s.name] = a + alpha[:, i, None] * _perp(r) - omega[:, i, None] ** 2 * r
 
     # Backward pass (leaves to root) over each segment's free-body diagram:

@@ -42,30 +42,12 @@ def world_points(model, angles_rad) -> dict:
         Keyed ``"<segment>.joint"``, ``"<segment>.com"``, ``"<segment>.<landmark>"``
         (the names of :attr:`gaitladder.dynamics.lagrange.PhaseEquations.point_names`).
     """
+    from gaitladder.dynamics.kinematics import world_points as kinematic_points
     a = np.asarray(angles_rad, dtype=float)
-    single = a.ndim == 1
-    a = np.atleast_2d(a)
-    names = model.segment_names
-    if a.shape[1] != len(names):
-        raise ValueError(f"angles have {a.shape[1]} columns, model {model.name} has {len(names)} segments")
-
-    def place(origin, theta, local):
-        c, s = np.cos(theta), np.sin(theta)
-        return origin + np.column_stack([c * local[0] - s * local[1], s * local[0] + c * local[1]])
-
-    joints, out = {}, {}
-    for seg in model.segments:
-        theta = a[:, names.index(seg.name)]
-        if seg.parent is None:
-            origin = np.tile(np.asarray(model.root_origin_m, dtype=float), (a.shape[0], 1))
-        else:
-            origin = place(joints[seg.parent], a[:, names.index(seg.parent)], seg.joint_position_in_parent_m)
-        joints[seg.name] = origin
-        out[f"{seg.name}.joint"] = origin
-        out[f"{seg.name}.com"] = place(origin, theta, seg.com_m)
-        for label, local in seg.points_m.items():
-            out[f"{seg.name}.{label}"] = place(origin, theta, local)
-    return {k: v[0] for k, v in out.items()} if single else out
+    if np.atleast_2d(a).shape[1] != len(model.segment_names):
+        raise ValueError(f"angles have {np.atleast_2d(a).shape[1]} columns, model {model.name} has "
+                         f"{len(model.segment_names)} segments")
+    return kinematic_points(model, a)
 
 
 def _segment_paths(model):

@@ -138,22 +138,11 @@ def _write_files(out_dir, files: Mapping[str, str]) -> dict[str, str]:
     return {name: os.path.join(out_dir, name) for name in files}
 
 
-def _rot(angle, v):
-    c, s = np.cos(angle), np.sin(angle)
-    return np.stack([c * v[0] - s * v[1], s * v[0] + c * v[1]], axis=-1)
-
-
 def joint_positions_m(model: ModelDescription, angles_rad: np.ndarray) -> dict[str, np.ndarray]:
     """World position (m) of every segment's inboard joint, shape (N, 2), from absolute angles (N, S) in rad."""
-    a = np.atleast_2d(angles_rad)
-    names = model.segment_names
-    out = {}
-    for s in model.segments:
-        if s.parent is None:
-            out[s.name] = np.tile(np.asarray(model.root_origin_m, dtype=float), (a.shape[0], 1))
-        else:
-            out[s.name] = out[s.parent] + _rot(a[:, names.index(s.parent)], s.joint_position_in_parent_m)
-    return out
+    from gaitladder.dynamics.kinematics import world_points
+    points = world_points(model, np.atleast_2d(angles_rad))
+    return {s.name: points[f"{s.name}.joint"] for s in model.segments}
 
 
 def relative_angles(model: ModelDescription, absolute: np.ndarray) -> dict[str, np.ndarray]:
