@@ -63,7 +63,7 @@ def test_describe_json_keys_and_values(capsys, number):
     for p in d["phases"]:
         assert set(p["locked"]) <= set(model.segment_names)
     if number >= 3:
-        assert d["phases"][0] == {"name": "foot_flat", "locked": {"stance_foot": 0.0}}
+        assert d["phases"][0]["name"] == "foot_flat" and d["phases"][0]["locked"] == {"stance_foot": 0.0}
 
 
 def test_describe_json_other_subject(capsys):

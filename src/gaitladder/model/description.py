@@ -1,30 +1,33 @@
-"""Model descriptions as data: segments in a tree rooted at the stance contact, phases that lock coordinates, and the paper's five models.
+"""Model descriptions as data: segments in a tree, phases that lock angles and pin contacts, transitions, validation and JSON round trip.
 
 A model is a :class:`ModelDescription`; nothing else about a model is coded
 anywhere. :mod:`gaitladder.dynamics.lagrange` derives the equations of motion of any
 description, so adding a model (or removing a mechanism) means writing a new
-description. Geometry follows :mod:`gaitladder.conventions`: every point of a
-segment is given in its local frame, i.e. in the upright standing pose relative
-to the segment's own inboard joint.
-
-The contralateral leg in Models 1-4 is lumped into the HAT as a rigid straight
-leg (foot flat) hanging below the hip: the HAT's mass, centre of mass and
-inertia are those of HAT + that leg, so every model has the full body mass.
+description (the paper's five are in :mod:`gaitladder.model.ladder`). Geometry
+follows :mod:`gaitladder.conventions`: every point of a segment is given in its
+local frame, i.e. in the upright standing pose relative to the segment's own
+inboard joint.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field, asdict
+from dataclasses import dataclass, field
 import math
-from gaitladder.frozen import FrozenMap
 from typing import Mapping
 
-from gaitladder.model.anthropometry import Anthropometry, winter_anthropometry
-from gaitladder.conventions import GRAVITY_MPS2, DEG_PER_RAD
+from gaitladder.conventions import DEG_PER_RAD
+from gaitladder.frozen import FrozenMap
+from gaitladder.model import events as _events
 
 Vec2 = tuple[float, float]
 
-COP_REACHES_MTP = "cop_reaches_mtp"
-"""Phase transition condition: the centre of pressure reaches the metatarsal head."""
+COP_REACHES_MTP = _events.COP_REACHES_MTP
+"""Phase transition event: the centre of pressure reaches the metatarsal head (see :mod:`gaitladder.model.events`)."""
+
+ROOT_KINDS = ("pinned", "free")
+"""``ModelDescription.root``: the root joint pinned at ``root_origin_m``, or a planar floating base."""
+
+RESETS = ("continuous", "impact")
+"""``Transition.reset``: how the state crosses a transition (see :mod:`gaitladder.simulation.state`)."""
 
 
 @dataclass(frozen=True)
@@ -35,8 +38,8 @@ class Segment:
     ----------
     name : str
     parent : str or None
-        Parent segment; ``None`` for the root, which pivots on the ground at the
-        model's ``root_origin_m``.
+        Parent segment; ``None`` for the root, whose joint is at the model's
+        ``root_origin_m`` (pinned root) or free in the plane (free root).
     joint : str
         Name of the joint to the parent (``"ground"`` for the root pivot).
     joint_position_in_parent_m : (2,) tuple of float
@@ -49,7 +52,7 @@ class Segment:
     actuated : bool
         Whether a joint moment acts at ``joint`` (the root pivot never is).
     points_m : mapping of str to (2,) tuple
-        Named landmarks in the local frame (for drawing, exports and contact).
+        Named landmarks in the local frame, m (for drawing, exports and contact).
     """
 
     name: str
@@ -64,27 +67,56 @@ class Segment:
 
 
 @dataclass(frozen=True)
+class Contact:
+    """A landmark ``point`` of ``segment`` held fixed on the ground during a phase (a pin of its x and y)."""
+
+    segment: str
+    point: str
+
+
+@dataclass(frozen=True)
 class Phase:
-    """A phase of single support: which segment angles are held fixed.
+    """A phase: which segment angles are held fixed and which landmarks are pinned to the ground.
 
     Attributes
     ----------
     name : str
     locked_rad : mapping of str to float
         Segment name -> its fixed absolute angle, rad.
+    contacts : tuple of Contact
+        Landmarks pinned to the ground in this phase. Models 1-5 have none:
+        their contact is the pinned root joint.
     """
 
     name: str
     locked_rad: Mapping[str, float] = field(default_factory=FrozenMap)
+    contacts: tuple = ()
 
 
 @dataclass(frozen=True)
 class Transition:
-    """Switch from one phase to another when ``condition`` becomes true (an event in the simulator)."""
+    """Switch from ``from_phase`` to ``to_phase`` when ``event`` (a name in :mod:`gaitladder.model.events`) fires.
+
+    Attributes
+    ----------
+    from_phase, to_phase : str
+    event : str
+        A registered event name, e.g. ``"cop_reaches_mtp"``.
+    reset : str
+        ``"continuous"`` (positions and velocities carried over, a newly freed
+        segment starting at its locked angle, at rest) or ``"impact"`` (a rigid
+        impact at the new contact).
+    """
 
     from_phase: str
     to_phase: str
-    condition: str
+    event: str
+    reset: str = "continuous"
+
+    @property
+    def condition(self) -> str:
+        """The event name (the field's former name, kept for old callers)."""
+        return self.event
 
 
 @dataclass(frozen=True)
@@ -106,7 +138,7 @@ class FootContact:
 
 @dataclass(frozen=True)
 class ModelDescription:
-    """A planar single-support model as data.
+    """A planar tree model as data.
 
     Attributes
     ----------
@@ -119,11 +151,15 @@ class ModelDescription:
     gravity_mps2 : float
         Magnitude of gravity, m/s^2, acting in -y.
     root_origin_m : (2,) tuple of float
-        World position of the root pivot, m.
+        World position of the root pivot, m (a pinned root).
     foot_contact : FootContact or None
         Sole landmarks; ``None`` when the contact is the root pivot itself.
     mass_kg, height_m : float or None
-        Body mass and height the description was built for (metadata).
+        Body mass (kg) and height (m) the description was built for (metadata).
+    root : str
+        ``"pinned"``: the root joint is fixed at ``root_origin_m``. ``"free"``:
+        a planar floating base; the root joint's world position (``root_x``,
+        ``root_y``, m) are generalised coordinates, first in ``q``.
     """
 
     name: str
@@ -135,6 +171,7 @@ class ModelDescription:
     foot_contact: FootContact | None
     mass_kg: float | None = None
     height_m: float | None = None
+    root: str = "pinned"
 
     def __post_init__(self):
         validate_description(self)
@@ -176,12 +213,17 @@ class ModelDescription:
         return None
 
     def to_dict(self) -> dict:
-        """The JSON-able description (angles in deg) printed by ``gaitladder describe --json``."""
+        """The JSON-able description printed by ``gaitladder describe --json``; :meth:`from_dict` inverts it exactly.
+
+        Locked angles appear in deg (``locked``, for reading) and in rad
+        (``locked_rad``, the exact values read back).
+        """
         return {
             "model": self.name,
             "mass_kg": self.mass_kg,
             "height_m": self.height_m,
             "gravity_mps2": self.gravity_mps2,
+            "root": self.root,
             "root_origin_m": list(self.root_origin_m),
             "segments": [
                 {"name": s.name, "parent": s.parent, "joint": s.joint,
@@ -190,18 +232,113 @@ class ModelDescription:
                  "actuated": s.actuated, "points_m": {k: list(v) for k, v in s.points_m.items()}}
                 for s in self.segments
             ],
-            "phases": [{"name": p.name, "locked": {k: v * DEG_PER_RAD for k, v in p.locked_rad.items()}}
+            "phases": [{"name": p.name, "locked": {k: v * DEG_PER_RAD for k, v in p.locked_rad.items()},
+                        "locked_rad": dict(p.locked_rad),
+                        "contacts": [{"segment": c.segment, "point": c.point} for c in p.contacts]}
                        for p in self.phases],
-            "transitions": [asdict(t) for t in self.transitions],
+            "transitions": [{"from_phase": t.from_phase, "to_phase": t.to_phase, "condition": t.event,
+                             "event": t.event, "reset": t.reset} for t in self.transitions],
             "foot_contact": None if self.foot_contact is None else {
                 "segment": self.foot_contact.segment, "heel_m": list(self.foot_contact.heel_m),
                 "mtp_m": list(self.foot_contact.mtp_m)},
             "moments": list(self.moment_joints),
         }
 
+    @classmethod
+    def from_dict(cls, d: Mapping) -> "ModelDescription":
+        """The description of :meth:`to_dict` output (also after a JSON round trip); validates it."""
+        try:
+            return _from_dict(cls, d)
+        except (KeyError, TypeError) as exc:
+            raise ValueError(f"not a model description dictionary: missing or malformed {exc}") from None
+
+    def structure(self) -> dict:
+        """Everything but the subject's numbers, JSON-able: equal for two subjects of one model.
+
+        Names, the tree, which joints are actuated, landmark names, phases
+        (locked angles, rad, are part of the model, not of the subject;
+        contacts), transitions, the root kind, and the zero pattern of the
+        geometry (``True`` where a coordinate is non-zero), which decides the
+        form of the equations.
+        """
+        nz = _nonzero_pattern
+        return {
+            "model": self.name,
+            "root": self.root,
+            "root_origin_nonzero": nz(self.root_origin_m),
+            "segments": [
+                {"name": s.name, "parent": s.parent, "joint": s.joint, "actuated": s.actuated,
+                 "joint_position_nonzero": nz(s.joint_position_in_parent_m), "com_nonzero": nz(s.com_m),
+                 "inertia_nonzero": s.inertia_kgm2 != 0.0,
+                 "points_nonzero": {k: nz(v) for k, v in s.points_m.items()}}
+                for s in self.segments
+            ],
+            "phases": [{"name": p.name, "locked_rad": dict(p.locked_rad),
+                        "contacts": [{"segment": c.segment, "point": c.point} for c in p.contacts]}
+                       for p in self.phases],
+            "transitions": [{"from_phase": t.from_phase, "to_phase": t.to_phase, "event": t.event,
+                             "reset": t.reset} for t in self.transitions],
+            "foot_contact": None if self.foot_contact is None else {
+                "segment": self.foot_contact.segment, "heel_nonzero": nz(self.foot_contact.heel_m),
+                "mtp_nonzero": nz(self.foot_contact.mtp_m)},
+            "gravity_nonzero": self.gravity_mps2 != 0.0,
+        }
+
+
+def _nonzero_pattern(v) -> list[bool]:
+    return [float(x) != 0.0 for x in v]
+
+
+def _vec(v) -> Vec2:
+    x, y = v
+    return (float(x), float(y))
+
+
+def _from_dict(cls, d: Mapping) -> ModelDescription:
+    segments = tuple(
+        Segment(name=s["name"], parent=s["parent"], joint=s["joint"],
+                joint_position_in_parent_m=_vec(s["joint_position_in_parent_m"]), com_m=_vec(s["com_m"]),
+                mass_kg=float(s["mass_kg"]), inertia_kgm2=float(s["inertia_kgm2"]), actuated=bool(s["actuated"]),
+                points_m=FrozenMap({k: _vec(v) for k, v in s["points_m"].items()}))
+        for s in d["segments"])
+    phases = tuple(
+        Phase(name=p["name"],
+              locked_rad=FrozenMap({k: float(v) for k, v in p["locked_rad"].items()} if "locked_rad" in p
+                                   else {k: float(v) / DEG_PER_RAD for k, v in p["locked"].items()}),
+              contacts=tuple(Contact(segment=c["segment"], point=c["point"]) for c in p.get("contacts", ())))
+        for p in d["phases"])
+    transitions = tuple(Transition(from_phase=t["from_phase"], to_phase=t["to_phase"],
+                                   event=t.get("event", t.get("condition")), reset=t.get("reset", "continuous"))
+                        for t in d["transitions"])
+    fc = d.get("foot_contact")
+    foot = None if fc is None else FootContact(segment=fc["segment"], heel_m=_vec(fc["heel_m"]),
+                                               mtp_m=_vec(fc["mtp_m"]))
+    optional = {k: (None if d.get(k) is None else float(d[k])) for k in ("mass_kg", "height_m")}
+    return cls(name=d["model"], segments=segments, phases=phases, transitions=transitions,
+               gravity_mps2=float(d["gravity_mps2"]), root_origin_m=_vec(d["root_origin_m"]), foot_contact=foot,
+               root=d.get("root", "pinned"), **optional)
+
 
 def validate_description(d: ModelDescription) -> None:
     """Raise ValueError naming the first structural problem of a description."""
+    _validate_segments(d)
+    _validate_phases(d)
+    _validate_transitions(d)
+    if d.root not in ROOT_KINDS:
+        raise ValueError(f"model {d.name}: root must be one of {', '.join(ROOT_KINDS)}, got {d.root!r}")
+    if not (math.isfinite(d.gravity_mps2) and d.gravity_mps2 >= 0):
+        raise ValueError(f"model {d.name}: gravity_mps2 is a magnitude (acting in -y) and must be >= 0")
+    if d.foot_contact is not None:
+        seg = _segment_or_none(d, d.foot_contact.segment)
+        if seg is None:
+            raise ValueError(f"model {d.name}: foot_contact names unknown segment {d.foot_contact.segment!r}")
+
+
+def _segment_or_none(d: ModelDescription, name: str) -> Segment | None:
+    return next((s for s in d.segments if s.name == name), None)
+
+
+def _validate_segments(d: ModelDescription) -> None:
     if not d.segments:
         raise ValueError(f"model {d.name}: a description needs at least one segment")
     seen: set[str] = set()
@@ -219,181 +356,55 @@ def validate_description(d: ModelDescription) -> None:
     joints = [s.joint for s in d.segments]
     if len(set(joints)) != len(joints):
         raise ValueError(f"model {d.name}: joint names must be unique, got {joints}")
+
+
+def _validate_phases(d: ModelDescription) -> None:
     if not d.phases:
         raise ValueError(f"model {d.name}: a description needs at least one phase")
-    names = {p.name for p in d.phases}
+    names = [p.name for p in d.phases]
+    if len(set(names)) != len(names):
+        raise ValueError(f"model {d.name}: phase names must be unique, got {names}")
     for p in d.phases:
         for seg in p.locked_rad:
-            if seg not in seen:
+            if _segment_or_none(d, seg) is None:
                 raise ValueError(f"model {d.name}: phase {p.name!r} locks unknown segment {seg!r}")
         if len(p.locked_rad) == len(d.segments):
             raise ValueError(f"model {d.name}: phase {p.name!r} locks every segment")
+        for c in p.contacts:
+            seg = _segment_or_none(d, c.segment)
+            if seg is None:
+                raise ValueError(f"model {d.name}: phase {p.name!r} has a contact on unknown segment {c.segment!r}")
+            if c.point not in seg.points_m:
+                raise ValueError(f"model {d.name}: phase {p.name!r} has a contact on unknown landmark {c.point!r} "
+                                 f"of segment {c.segment!r}; its landmarks are {', '.join(seg.points_m) or 'none'}")
+
+
+def _validate_transitions(d: ModelDescription) -> None:
+    names = {p.name for p in d.phases}
     for t in d.transitions:
         if t.from_phase not in names or t.to_phase not in names:
-            raise ValueError(f"model {d.name}: transition {t} names an unknown phase")
-        if t.condition != COP_REACHES_MTP:
-            raise ValueError(f"model {d.name}: unknown transition condition {t.condition!r}")
-        if d.foot_contact is None:
-            raise ValueError(f"model {d.name}: transition {t.condition} needs foot_contact")
-    if d.gravity_mps2 < 0:
-        raise ValueError(f"model {d.name}: gravity_mps2 is a magnitude (acting in -y) and must be >= 0")
+            raise ValueError(f"model {d.name}: transition {t.from_phase} -> {t.to_phase} names an unknown phase; "
+                             f"phases are {', '.join(p.name for p in d.phases)}")
+        if t.event not in _events.EVENTS:
+            raise ValueError(f"model {d.name}: unknown transition event {t.event!r}; registered events are "
+                             f"{', '.join(_events.EVENTS)}")
+        if t.reset not in RESETS:
+            raise ValueError(f"model {d.name}: transition {t.from_phase} -> {t.to_phase} has reset {t.reset!r}; "
+                             f"choose one of {', '.join(RESETS)}")
+        problem = _events.EVENTS[t.event].requirement_problem(d, t)
+        if problem:
+            raise ValueError(f"model {d.name}: transition {t.from_phase} -> {t.to_phase} on {t.event}: {problem}")
+    starts = [t.from_phase for t in d.transitions]
+    if len(set(starts)) != len(starts):
+        raise ValueError(f"model {d.name}: each phase may have at most one outgoing transition, got {starts}")
 
 
-# --------------------------------------------------------------------------- the paper's models
-
-MODEL_NUMBERS = (1, 2, 3, 4, 5)
-MODEL_TITLES = {
-    1: "inverted pendulum + HAT, hip moment",
-    2: "+ knee",
-    3: "+ static foot and ankle moment",
-    4: "+ heel rise about the metatarsal head",
-    5: "+ swing leg",
-}
+_LADDER_NAMES = ("MODEL_NUMBERS", "MODEL_TITLES", "PAPER_SUBJECT", "build_model")
 
 
-def _lump(parts):
-    """Mass (kg), centre of mass (m) and inertia about it (kg*m^2) of rigid parts [(m, (x, y), I)]."""
-    m = sum(p[0] for p in parts)
-    cx = sum(p[0] * p[1][0] for p in parts) / m
-    cy = sum(p[0] * p[1][1] for p in parts) / m
-    inertia = sum(p[2] + p[0] * ((p[1][0] - cx) ** 2 + (p[1][1] - cy) ** 2) for p in parts)
-    return m, (cx, cy), inertia
-
-
-def _leg_parts(a: Anthropometry, *, origin_at: str):
-    """Foot, shank and thigh of a straight leg in standing, as (m, com, I).
-
-    ``origin_at='ground'``: the origin is on the ground below the ankle (stance
-    leg pointing up). ``origin_at='hip'``: the origin is the hip (leg hanging).
-    """
-    sg = a.segments
-    h_a, d_am = a.ankle_height_m, a.ankle_to_mtp_m
-    l_s, l_t = sg["shank"].length_m, sg["thigh"].length_m
-    if origin_at == "ground":
-        foot_com = (d_am / 2, h_a / 2)
-        shank_com = (0.0, h_a + l_s - sg["shank"].com_from_proximal_m)
-        thigh_com = (0.0, h_a + l_s + l_t - sg["thigh"].com_from_proximal_m)
-    else:
-        thigh_com = (0.0, -sg["thigh"].com_from_proximal_m)
-        shank_com = (0.0, -l_t - sg["shank"].com_from_proximal_m)
-        foot_com = (d_am / 2, -l_t - l_s - h_a / 2)
-    return [
-        (sg["foot"].mass_kg, foot_com, sg["foot"].inertia_kgm2),
-        (sg["shank"].mass_kg, shank_com, sg["shank"].inertia_kgm2),
-        (sg["thigh"].mass_kg, thigh_com, sg["thigh"].inertia_kgm2),
-    ]
-
-
-def _hat(a: Anthropometry, *, with_contralateral_leg: bool) -> Segment:
-    hat = a.segments["hat"]
-    parts = [(hat.mass_kg, (0.0, hat.com_from_proximal_m), hat.inertia_kgm2)]
-    if with_contralateral_leg:
-        parts += _leg_parts(a, origin_at="hip")
-    m, com, inertia = _lump(parts)
-    return m, com, inertia, {"hip": (0.0, 0.0), "shoulder": (0.0, hat.length_m)}
-
-
-def _stance_chain(a: Anthropometry, *, first: str, joint_in_first: Vec2, with_contralateral_leg: bool):
-    """Stance thigh (if ``first`` is not the whole leg) and HAT segments above ``first``."""
-    sg = a.segments
-    l_t = sg["thigh"].length_m
-    out = []
-    if first != "stance_leg":
-        out.append(Segment(
-            name="stance_thigh", parent=first, joint="stance_knee",
-            joint_position_in_parent_m=joint_in_first,
-            com_m=(0.0, l_t - sg["thigh"].com_from_proximal_m), mass_kg=sg["thigh"].mass_kg,
-            inertia_kgm2=sg["thigh"].inertia_kgm2, actuated=True,
-            points_m=FrozenMap({"knee": (0.0, 0.0), "hip": (0.0, l_t)})))
-        hip_parent, hip_pos = "stance_thigh", (0.0, l_t)
-    else:
-        hip_parent, hip_pos = first, joint_in_first
-    m, com, inertia, pts = _hat(a, with_contralateral_leg=with_contralateral_leg)
-    out.append(Segment(
-        name="hat", parent=hip_parent, joint="stance_hip", joint_position_in_parent_m=hip_pos,
-        com_m=com, mass_kg=m, inertia_kgm2=inertia, actuated=True, points_m=FrozenMap(pts)))
-    return out
-
-
-def _swing_leg(a: Anthropometry) -> list[Segment]:
-    sg = a.segments
-    l_t, l_s = sg["thigh"].length_m, sg["shank"].length_m
-    h_a, d_am, d_ha = a.ankle_height_m, a.ankle_to_mtp_m, a.heel_to_ankle_m
-    toe = a.foot_length_m - d_ha
-    return [
-        Segment(name="swing_thigh", parent="hat", joint="swing_hip", joint_position_in_parent_m=(0.0, 0.0),
-                com_m=(0.0, -sg["thigh"].com_from_proximal_m), mass_kg=sg["thigh"].mass_kg,
-                inertia_kgm2=sg["thigh"].inertia_kgm2, actuated=True,
-                points_m=FrozenMap({"hip": (0.0, 0.0), "knee": (0.0, -l_t)})),
-        Segment(name="swing_shank", parent="swing_thigh", joint="swing_knee",
-                joint_position_in_parent_m=(0.0, -l_t),
-                com_m=(0.0, -sg["shank"].com_from_proximal_m), mass_kg=sg["shank"].mass_kg,
-                inertia_kgm2=sg["shank"].inertia_kgm2, actuated=True,
-                points_m=FrozenMap({"knee": (0.0, 0.0), "ankle": (0.0, -l_s)})),
-        Segment(name="swing_foot", parent="swing_shank", joint="swing_ankle",
-                joint_position_in_parent_m=(0.0, -l_s),
-                com_m=(d_am / 2, -h_a / 2), mass_kg=sg["foot"].mass_kg,
-                inertia_kgm2=sg["foot"].inertia_kgm2, actuated=True,
-                points_m=FrozenMap({"ankle": (0.0, 0.0), "heel": (-d_ha, -h_a),
-                                           "mtp": (d_am, -h_a), "toe": (toe, -h_a)})),
-    ]
-
-
-def build_model(number: int, *, mass_kg: float, height_m: float) -> ModelDescription:
-    """The paper's Model ``number`` (1-5) for a subject of the given mass (kg) and height (m)."""
-    if number not in MODEL_NUMBERS:
-        raise ValueError(f"unknown model {number!r}; choose one of 1, 2, 3, 4, 5")
-    a = winter_anthropometry(mass_kg=mass_kg, height_m=height_m)
-    sg = a.segments
-    h_a, d_am, d_ha = a.ankle_height_m, a.ankle_to_mtp_m, a.heel_to_ankle_m
-    l_s, l_t = sg["shank"].length_m, sg["thigh"].length_m
-    common = dict(gravity_mps2=GRAVITY_MPS2, root_origin_m=(0.0, 0.0), mass_kg=mass_kg, height_m=height_m)
-    single = (Phase(name="single_support"),)
-
-    if number == 1:
-        m, com, inertia = _lump(_leg_parts(a, origin_at="ground"))
-        hip = (0.0, h_a + l_s + l_t)
-        leg = Segment(name="stance_leg", parent=None, joint="ground", joint_position_in_parent_m=(0.0, 0.0),
-                      com_m=com, mass_kg=m, inertia_kgm2=inertia, actuated=False,
-                      points_m=FrozenMap({"contact": (0.0, 0.0), "ankle": (0.0, h_a),
-                                                 "knee": (0.0, h_a + l_s), "hip": hip}))
-        segs = [leg] + _stance_chain(a, first="stance_leg", joint_in_first=hip, with_contralateral_leg=True)
-        return ModelDescription(name="model1", segments=tuple(segs), phases=single, transitions=(),
-                                foot_contact=None, **common)
-    if number == 2:
-        m, com, inertia = _lump(_leg_parts(a, origin_at="ground")[:2])
-        knee = (0.0, h_a + l_s)
-        shank = Segment(name="stance_shank", parent=None, joint="ground", joint_position_in_parent_m=(0.0, 0.0),
-                        com_m=com, mass_kg=m, inertia_kgm2=inertia, actuated=False,
-                        points_m=FrozenMap({"contact": (0.0, 0.0), "ankle": (0.0, h_a), "knee": knee}))
-        segs = [shank] + _stance_chain(a, first="stance_shank", joint_in_first=knee, with_contralateral_leg=True)
-        return ModelDescription(name="model2", segments=tuple(segs), phases=single, transitions=(),
-                                foot_contact=None, **common)
-
-    heel, mtp, toe = (-(d_am + d_ha), 0.0), (0.0, 0.0), (a.foot_length_m - d_ha - d_am, 0.0)
-    ankle = (-d_am, h_a)
-    foot = Segment(name="stance_foot", parent=None, joint="ground", joint_position_in_parent_m=(0.0, 0.0),
-                   com_m=(-d_am / 2, h_a / 2), mass_kg=sg["foot"].mass_kg, inertia_kgm2=sg["foot"].inertia_kgm2,
-                   actuated=False,
-                   points_m=FrozenMap({"mtp": mtp, "ankle": ankle, "heel": heel, "toe": toe}))
-    shank = Segment(name="stance_shank", parent="stance_foot", joint="stance_ankle",
-                    joint_position_in_parent_m=ankle, com_m=(0.0, l_s - sg["shank"].com_from_proximal_m),
-                    mass_kg=sg["shank"].mass_kg, inertia_kgm2=sg["shank"].inertia_kgm2, actuated=True,
-                    points_m=FrozenMap({"ankle": (0.0, 0.0), "knee": (0.0, l_s)}))
-    segs = [foot, shank] + _stance_chain(a, first="stance_shank", joint_in_first=(0.0, l_s),
-                                         with_contralateral_leg=(number != 5))
-    if number == 5:
-        segs += _swing_leg(a)
-    flat = Phase(name="foot_flat", locked_rad=FrozenMap({"stance_foot": 0.0}))
-    contact = FootContact(segment="stance_foot", heel_m=heel, mtp_m=mtp)
-    if number == 3:
-        phases, transitions = (flat,), ()
-    else:
-        phases = (flat, Phase(name="heel_rise"))
-        transitions = (Transition("foot_flat", "heel_rise", COP_REACHES_MTP),)
-    return ModelDescription(name=f"model{number}", segments=tuple(segs), phases=phases,
-                            transitions=transitions, foot_contact=contact, **common)
-
-
-PAPER_SUBJECT = FrozenMap({"mass_kg": 80.0, "height_m": 1.8})
-"""The paper's subject: 80 kg, 1.8 m."""
+def __getattr__(name):
+    # The paper's models moved to gaitladder.model.ladder; old imports from here keep working.
+    if name in _LADDER_NAMES:
+        from gaitladder.model import ladder
+        return getattr(ladder, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -1,0 +1,113 @@
+"""The registry of named transition events: what each needs from a description and its switching function.
+
+A :class:`~gaitladder.model.description.Transition` names its event; the
+description is refused unless the event is registered here and its needs are
+met. Every switching function ``g`` is a continuous function of the state and
+moments whose *upward* zero crossing (``g`` from < 0 to >= 0) fires the
+transition, as ``solve_ivp``'s ``direction=+1``. The expressions themselves
+are built by :mod:`gaitladder.simulation.events` (shared by simulation and
+fitting); this module only states them, so that a description can be checked
+without CasADi.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+COP_REACHES_MTP = "cop_reaches_mtp"
+HEEL_STRIKE = "heel_strike"
+TOE_OFF = "toe_off"
+
+
+@dataclass(frozen=True)
+class EventSpec:
+    """One registered event.
+
+    Attributes
+    ----------
+    name : str
+    summary : str
+        One line: what happens physically.
+    switching : str
+        The switching function ``g`` (its units) whose upward zero crossing fires the event.
+    needs : str
+        What the description must provide.
+    check : callable
+        ``check(model, transition) -> str | None``: the unmet need, or None.
+    """
+
+    name: str
+    summary: str
+    switching: str
+    needs: str
+    check: Callable
+
+    def requirement_problem(self, model, transition) -> str | None:
+        """Why ``transition`` of ``model`` cannot use this event, or None when it can."""
+        return self.check(model, transition)
+
+
+def _needs_foot_contact(model, transition):
+    if model.foot_contact is None:
+        return "this event needs foot_contact (the sole's heel and MTP landmarks)"
+    return None
+
+
+def _new_contacts(model, transition):
+    before = set(model.phase(transition.from_phase).contacts)
+    return [c for c in model.phase(transition.to_phase).contacts if c not in before]
+
+
+def _lost_contacts(model, transition):
+    after = set(model.phase(transition.to_phase).contacts)
+    return [c for c in model.phase(transition.from_phase).contacts if c not in after]
+
+
+def _needs_one_new_contact(model, transition):
+    if len(_new_contacts(model, transition)) != 1:
+        return (f"phase {transition.to_phase!r} must add exactly one contact that phase "
+                f"{transition.from_phase!r} does not have (the landmark that strikes the ground)")
+    return None
+
+
+def _needs_one_lost_contact(model, transition):
+    if len(_lost_contacts(model, transition)) != 1:
+        return (f"phase {transition.from_phase!r} must have exactly one contact that phase "
+                f"{transition.to_phase!r} drops (the landmark that leaves the ground)")
+    return None
+
+
+def new_contact(model, transition):
+    """The contact that ``transition`` adds (for ``heel_strike``)."""
+    return _new_contacts(model, transition)[0]
+
+
+def lost_contact(model, transition):
+    """The contact that ``transition`` drops (for ``toe_off``)."""
+    return _lost_contacts(model, transition)[0]
+
+
+EVENTS: dict[str, EventSpec] = {
+    COP_REACHES_MTP: EventSpec(
+        name=COP_REACHES_MTP,
+        summary="the centre of pressure reaches the metatarsal head: the heel rises (Models 4 and 5)",
+        switching=("g = M_cop - (x_mtp - x_root) * F_y (N*m): the ground's moment about the root origin minus "
+                   "that of the vertical GRF acting at the MTP; g = (x_cop - x_mtp) * F_y > 0 once the COP "
+                   "is ahead of the MTP"),
+        needs="foot_contact (the stance foot's heel and MTP landmarks)",
+        check=_needs_foot_contact),
+    HEEL_STRIKE: EventSpec(
+        name=HEEL_STRIKE,
+        summary="a landmark (the swing heel) reaches the ground and becomes a contact",
+        switching="g = -y (m) of the new contact's landmark: reaches 0 from below as the landmark comes down",
+        needs="a to_phase with exactly one contact the from_phase lacks",
+        check=_needs_one_new_contact),
+    TOE_OFF: EventSpec(
+        name=TOE_OFF,
+        summary="a contact's vertical ground reaction falls to zero and the landmark leaves the ground",
+        switching="g = -F_y (N) of the contact being released: reaches 0 from below as the load vanishes",
+        needs="a from_phase with exactly one contact the to_phase drops",
+        check=_needs_one_lost_contact),
+}
+"""Event name -> :class:`EventSpec`. A new event is a new entry here plus its expression in
+:mod:`gaitladder.simulation.events`."""
