@@ -25,6 +25,14 @@ A joint moment (N*m) acts anticlockwise-positive on the *child* segment (the
 segment further from the stance contact in the model tree) and equal and
 opposite on the parent.
 
+Contact forces
+--------------
+A contact pins a landmark's world position (rows ``Phi(q)`` of its x and y)
+and enters the equations as ``M q'' + Phi_q^T lambda = f``. The force (N) of
+the ground *on the body* at the contact is ``-lambda`` for its rows
+(:func:`contact_force_from_multiplier`); the ground reaction force (GRF) is
+always this force of the ground on the body.
+
 Winter's clinical conventions
 -----------------------------
 Winter reports hip/knee flexion and ankle dorsiflexion (deg) and extensor /
@@ -98,3 +106,8 @@ def joint_angles_from_segment_angles(hat, thigh, shank, foot=None):
     if foot is not None:
         out["ankle_dorsiflexion"] = foot - shank
     return out
+
+
+def contact_force_from_multiplier(multiplier_n):
+    """The ground's force on the body (N) of a contact row from its multiplier in ``M q'' + Phi_q^T lambda = f``."""
+    return -multiplier_n

@@ -67,10 +67,13 @@ class ParametricEquations:
 
     @functools.cached_property
     def accel_sx_p_fn(self) -> ca.Function:
-        """``(q, qd, tau, p) -> q''`` as one straight-line SX function (LDL^T solve of ``M q'' = f``), for C code."""
+        """``(q, qd, tau, p) -> q''`` as one straight-line SX function (LDL^T solves; with contacts, of the KKT system), for C code."""
         n, m, P = len(self.coordinates), len(self.moment_joints), len(self.parameter_names)
         q, qd, tau, p = ca.SX.sym("q", n), ca.SX.sym("qd", n), ca.SX.sym("tau", m), ca.SX.sym("p", P)
-        qdd = ldl_solve(self.mass_p(q, p), self.forcing_p(q, qd, tau, p))
+        if "contact_kkt_sx_p" in self.extra:  # a contact phase: the constrained accelerations
+            qdd = self.extra["contact_kkt_sx_p"](q, qd, tau, p)[0]
+        else:
+            qdd = ldl_solve(self.mass_p(q, p), self.forcing_p(q, qd, tau, p))
         return ca.Function("accelerations_sx_p", [q, qd, tau, p], [qdd], ["q", "qd", "tau", "p"], ["qdd"])
 
     def to_json(self) -> dict:
@@ -215,10 +218,61 @@ class PhaseEquations:
         return self._symbolic["forcing"]
 
     def accelerations(self, q, qd, tau) -> np.ndarray:
-        """Generalised accelerations, shape (n,), from ``M q'' = f`` by a numerical solve."""
+        """Generalised accelerations, shape (n,), from ``M q'' = f`` (with contacts: the KKT system) by a numerical solve."""
+        if self.contacts:
+            return np.asarray(self.kkt_fn(q, qd, tau)[0]).ravel()
         m = np.asarray(self.mass_fn(q))
         f = np.asarray(self.forcing_fn(q, qd, tau)).ravel()
         return np.linalg.solve(m, f)
+
+    # ---- contact phases (see gaitladder.dynamics.constraints)
+    @property
+    def contacts(self) -> tuple:
+        """``"<segment>.<point>"`` of each contact of the phase (empty without contacts)."""
+        from gaitladder.dynamics.constraints import contact_names
+        return contact_names(self.model, self.phase)
+
+    @property
+    def multiplier_names(self) -> tuple:
+        """Names of ``lambda`` (N), one per constraint row."""
+        from gaitladder.dynamics.constraints import multiplier_names
+        return multiplier_names(self.model, self.phase)
+
+    @property
+    def contact_output_names(self) -> tuple:
+        """Rows of :attr:`contact_outputs_fn`."""
+        from gaitladder.dynamics.constraints import contact_output_names
+        return contact_output_names(self.model, self.phase)
+
+    @functools.cached_property
+    def _bound_extra(self) -> dict:
+        return {name[:-2]: bind_function(fn, self.params, name[:-2]) for name, fn in self.parametric.extra.items()
+                if fn.is_a("SXFunction")}
+
+    def _contact_function(self, name: str) -> ca.Function:
+        if name not in self._bound_extra:
+            raise ValueError(f"phase {self.phase} of {self.model.name} has no contacts; {name} needs a contact phase")
+        return self._bound_extra[name]
+
+    @property
+    def kkt_fn(self) -> ca.Function:
+        """``(q, qd, tau) -> (qdd (n,), lam (r,))``: accelerations and multipliers (N) of one KKT solve (SX, LDL^T)."""
+        return self._contact_function("contact_kkt_sx")
+
+    @property
+    def contact_implicit(self) -> ca.Function:
+        """``(q, qd, qdd, tau, lam) -> [M q'' + Phi_q^T lam - f; Phi_q q'' + (d/dt Phi_q) q']`` (n + r,)."""
+        return self._contact_function("contact_implicit")
+
+    @property
+    def contact_outputs_fn(self) -> ca.Function:
+        """``(q, qd, tau) ->`` per-contact GRF (N) and COP x (m), then total GRF and COP: :attr:`contact_output_names`."""
+        return self._contact_function("contact_outputs")
+
+    @property
+    def constraint_residuals_fn(self) -> ca.Function:
+        """``(q, qd, anchors (2C,)) -> (position (2C,), velocity (2C,))`` residuals (m, m/s) of the contacts."""
+        return self._contact_function("constraint_residuals")
 
     @functools.cached_property
     def accel_sx_fn(self) -> ca.Function:
@@ -230,6 +284,8 @@ class PhaseEquations:
         (it is twice the kinetic energy form), so no pivoting is needed; the
         result agrees with ``accel_fn`` to rounding.
         """
+        if self.parametric is not None and "contact_kkt_sx_p" in self.parametric.extra:
+            return bind_function(self.parametric.accel_sx_p_fn, self.params, "accelerations_sx")
         n, m = self.n, len(self.moment_joints)
         q, qd, tau = ca.SX.sym("q", n), ca.SX.sym("qd", n), ca.SX.sym("tau", m)
         qdd = ldl_solve(self.mass_fn(q), self.forcing_fn(q, qd, tau))
@@ -256,7 +312,10 @@ def bind(par: ParametricEquations, model, params: np.ndarray) -> PhaseEquations:
     mass_fn = bind_function(par.mass_p, params, "mass_matrix")
     forcing_fn = bind_function(par.forcing_p, params, "forcing")
     mq, mqd, mtau = ca.MX.sym("q", n), ca.MX.sym("qd", n), ca.MX.sym("tau", m)
-    accel = ca.solve(mass_fn(mq), forcing_fn(mq, mqd, mtau), "qr")
+    if "contact_kkt_p" in par.extra:  # constrained accelerations: the KKT solve with the numbers as constants
+        accel = par.accel_p(mq, mqd, mtau, ca.DM(params))
+    else:
+        accel = ca.solve(mass_fn(mq), forcing_fn(mq, mqd, mtau), "qr")
     accel_fn = ca.Function("accelerations", [mq, mqd, mtau], [accel], ["q", "qd", "tau"], ["qdd"])
     return PhaseEquations(
         model=model, phase=par.phase, coordinates=par.coordinates, moment_joints=par.moment_joints,

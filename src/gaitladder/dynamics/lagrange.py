@@ -278,8 +278,11 @@ def derive_parametric(model, phase: str, key: str | None = None) -> ParametricEq
     outputs_p = ca.Function("outputs_p", [cq, cqd, cqdd, cp], [outputs], ["q", "qd", "qdd", "p"], ["out"])
     extra = {}
     if getattr(model.phase(phase), "contacts", ()):
+        # Contact phase: the accelerations are those of the constrained system (one KKT solve).
         from gaitladder.dynamics.constraints import contact_functions
-        extra = contact_functions(model, phase, pose, cq, cqd, cp)
+        extra = contact_functions(model, phase, pose, cq, cqd, ctau, cp, c_mass, c_forcing)
+        qdd_kkt, _ = extra["contact_kkt_p"](mq, mqd, mtau, mp)
+        accel_p = ca.Function("accelerations_p", [mq, mqd, mtau, mp], [qdd_kkt], ["q", "qd", "tau", "p"], ["qdd"])
     return ParametricEquations(
         structure_key=key or structure_key(model, phase), phase=phase, coordinates=coords, moment_joints=joints,
         parameter_names=names, point_names=tuple(named), implicit_p=implicit_p, mass_p=mass_p,

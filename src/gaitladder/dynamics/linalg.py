@@ -1,20 +1,17 @@
-"""Straight-line linear algebra for CasADi expressions: the LDL^T solve of a symmetric positive definite system."""
+"""Straight-line linear algebra for CasADi expressions: LDL^T factorisation and solves of symmetric positive definite systems."""
 from __future__ import annotations
 
 import casadi as ca
 
 
-def ldl_solve(a, b):
-    """Solve ``a x = b`` for a symmetric positive definite CasADi ``a`` (n, n) by LDL^T, as expressions of its entries.
+def ldl_factor(a):
+    """The LDL^T factors of a symmetric positive definite CasADi ``a`` (n, n), as expressions: (lower, diag).
 
-    Returns the (n, 1) solution. The factorisation is the textbook one (no
-    pivoting: ``a`` must be positive definite, as a mass matrix is); what is
-    built is the sequence of arithmetic of the factorisation and the two
-    triangular solves, evaluated numerically whenever the expression is.
+    ``lower[i][j]`` (i > j) are the unit-lower-triangular entries, ``diag`` the
+    pivots. Textbook, no pivoting: ``a`` must be positive definite, as a mass
+    matrix (twice the kinetic energy form) or a constraint Schur complement is.
     """
     n = a.shape[0]
-    if n == 0:
-        return ca.SX(0, 1) if isinstance(a, ca.SX) else ca.MX(0, 1)
     low = [[None] * n for _ in range(n)]
     diag = [None] * n
     for j in range(n):
@@ -27,6 +24,13 @@ def ldl_solve(a, b):
             for k in range(j):
                 s = s - low[i][k] * low[j][k] * diag[k]
             low[i][j] = s / d
+    return low, diag
+
+
+def ldl_substitute(factors, b):
+    """Solve ``a x = b`` (b: (n,) CasADi vector) from :func:`ldl_factor` factors by two triangular solves; (n, 1)."""
+    low, diag = factors
+    n = len(diag)
     z = [None] * n
     for i in range(n):
         s = b[i]
@@ -42,4 +46,17 @@ def ldl_solve(a, b):
     return ca.vertcat(*x)
 
 
-__all__ = ["ldl_solve"]
+def ldl_solve(a, b):
+    """Solve ``a x = b`` for a symmetric positive definite CasADi ``a`` (n, n) by LDL^T, as expressions of its entries.
+
+    Returns the (n, 1) solution. What is built is the sequence of arithmetic of
+    the factorisation and the two triangular solves (never a symbolic
+    inverse), evaluated numerically whenever the expression is.
+    """
+    n = a.shape[0]
+    if n == 0:
+        return ca.SX(0, 1) if isinstance(a, ca.SX) else ca.MX(0, 1)
+    return ldl_substitute(ldl_factor(a), b)
+
+
+__all__ = ["ldl_factor", "ldl_substitute", "ldl_solve"]
