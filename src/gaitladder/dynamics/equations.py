@@ -147,10 +147,10 @@ class PhaseEquations:
     angles_fn: ca.Function
     points_fn: ca.Function
     point_names: tuple
-    params: np.ndarray = None
-    parameter_names: tuple = ()
-    structure_key: str = ""
-    parametric: ParametricEquations = None
+    params: np.ndarray
+    parameter_names: tuple
+    structure_key: str
+    parametric: ParametricEquations
 
     @property
     def n(self) -> int:
@@ -284,7 +284,7 @@ class PhaseEquations:
         (it is twice the kinetic energy form), so no pivoting is needed; the
         result agrees with ``accel_fn`` to rounding.
         """
-        if self.parametric is not None and "contact_kkt_sx_p" in self.parametric.extra:
+        if "contact_kkt_sx_p" in self.parametric.extra:
             return bind_function(self.parametric.accel_sx_p_fn, self.params, "accelerations_sx")
         n, m = self.n, len(self.moment_joints)
         q, qd, tau = ca.SX.sym("q", n), ca.SX.sym("qd", n), ca.SX.sym("tau", m)
