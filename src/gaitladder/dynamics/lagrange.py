@@ -230,10 +230,18 @@ def numeric_symbolic(model, phase: str) -> dict:
     import sympy as sp
     sym = _lagrange(model, phase)
     values = {r: sp.Float(v) for r, v in zip(sym["raw"], parameter_values(model))}
-    lumped = {s: sp.Float(float(e.xreplace(values))) for s, e in sym["lumped"].items()}
+    lumped = {s: sp.Float(_cancelled_to_zero(e, values)) for s, e in sym["lumped"].items()}
     mass = sym["mass"].xreplace(lumped)
     forcing = sp.Matrix([sp.expand(e.xreplace(lumped)) for e in sym["forcing"]])
     return {**sym, "mass": mass, "forcing": forcing}
+
+
+def _cancelled_to_zero(expr, values) -> float:
+    """The value of a lumped sum, 0.0 where its terms cancel to rounding (e.g. a cross product of parallel vectors)."""
+    import sympy as sp
+    terms = [float(t.xreplace(values)) for t in sp.Add.make_args(expr)]
+    total = sum(terms)
+    return 0.0 if abs(total) <= 1e-13 * sum(abs(t) for t in terms) else total
 
 
 # --------------------------------------------------------------------------- compiling to CasADi
