@@ -3,11 +3,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 import functools
+from typing import Mapping
 
 import casadi as ca
 import numpy as np
 
 from gaitladder.dynamics.linalg import ldl_solve
+from gaitladder.frozen import FrozenMap
 
 OUTPUT_NAMES = ("grf_x_N", "grf_y_N", "cop_moment_Nm", "com_x_m", "com_y_m", "kinetic_energy_J",
                 "potential_energy_J")
@@ -63,7 +65,7 @@ class ParametricEquations:
     outputs_p: ca.Function
     points_p: ca.Function
     angles: ca.Function
-    extra: dict = field(default_factory=dict)
+    extra: Mapping = field(default_factory=FrozenMap)
 
     @functools.cached_property
     def accel_sx_p_fn(self) -> ca.Function:
@@ -87,7 +89,7 @@ class ParametricEquations:
     @classmethod
     def from_json(cls, data: dict) -> "ParametricEquations":
         funcs = {name: ca.Function.deserialize(data[name]) for name in PARAMETRIC_FUNCTIONS}
-        extra = {k: ca.Function.deserialize(v) for k, v in data.get("extra", {}).items()}
+        extra = FrozenMap({k: ca.Function.deserialize(v) for k, v in data.get("extra", {}).items()})
         return cls(structure_key=data["structure_key"], phase=data["phase"],
                    coordinates=tuple(data["coordinates"]), moment_joints=tuple(data["moment_joints"]),
                    parameter_names=tuple(data["parameter_names"]), point_names=tuple(data["point_names"]),

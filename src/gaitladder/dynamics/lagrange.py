@@ -37,6 +37,7 @@ from gaitladder.dynamics import cache as _cache
 from gaitladder.dynamics.cache import CACHE_ENV, cache_dir
 from gaitladder.dynamics.equations import (OUTPUT_NAMES, ParametricEquations, PhaseEquations, bind)
 from gaitladder.dynamics.kinematics import forward_kinematics
+from gaitladder.frozen import FrozenMap
 from gaitladder.dynamics.linalg import ldl_solve
 from gaitladder.dynamics.parameters import (Geometry, parameter_names, parameter_values, structure_key,
                                             symbolic_geometry)
@@ -295,7 +296,7 @@ def derive_parametric(model, phase: str, key: str | None = None) -> ParametricEq
         structure_key=key or structure_key(model, phase), phase=phase, coordinates=coords, moment_joints=joints,
         parameter_names=names, point_names=tuple(named), implicit_p=implicit_p, mass_p=mass_p,
         forcing_p=forcing_p, accel_p=accel_p, outputs_p=outputs_p, points_p=points_p, angles=angles_fn,
-        extra=extra)
+        extra=FrozenMap(extra))
 
 
 def segment_angles(model, phase: str, q) -> dict:

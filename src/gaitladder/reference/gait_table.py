@@ -321,8 +321,9 @@ def _leg_angle(model, seg_deg, t):
     knee_y = leg.points_m["knee"][1] - leg.points_m["ankle"][1]
     l_s, l_t = knee_y, hip_y - knee_y
     ts, tt = seg_deg[("stance_shank", 0)] / DEG_PER_RAD, seg_deg[("stance_thigh", 0)] / DEG_PER_RAD
-    x = -l_s * np.sin(ts) - l_t * np.sin(tt)
-    y = l_s * np.cos(ts) + l_t * np.cos(tt)
+    from gaitladder.dynamics.kinematics import rotate
+    (sx, sy), (tx, ty) = rotate(ts, (0.0, l_s)), rotate(tt, (0.0, l_t))  # ankle -> knee -> hip
+    x, y = sx + tx, sy + ty
     ang = np.arctan2(-x, y) * DEG_PER_RAD
     rate = CubicSpline(t, ang)(t, 1)
     return ang, rate
