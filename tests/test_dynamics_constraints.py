@@ -245,3 +245,48 @@ def test_closed_chain_zero_moment_run_conserves_energy_with_small_drift():
     assert drift < 1e-8 and pos < 1e-6 and vel < 1e-6
     assert np.ptp(outs[:, 5]) > 0.05 * abs(energy[0])  # energy really flows
     assert np.ptp(y[0]) > 0.1  # the base really moves: the constraint is not trivially held
+
+
+def test_double_support_closed_loop_of_model_5():
+    """Stance MTP and swing heel on the ground (two contacts on different segments): a closed loop that holds."""
+    model = _free(build_model(5, **PAPER), [("stance_foot", "mtp"), ("swing_foot", "heel")])
+    eq = derive(model, "stance")
+    assert len(eq.multiplier_names) == 4 and eq.n == 9  # root x, y and seven segment angles
+    names = eq.coordinates
+    q = np.zeros(eq.n)
+    for seg, angle in (("stance_foot", -0.1), ("stance_shank", 0.3), ("stance_thigh", 0.2), ("hat", 0.0),
+                       ("swing_thigh", -0.35), ("swing_shank", -0.4), ("swing_foot", 0.1)):
+        q[names.index(seg)] = angle
+    rng = np.random.default_rng(4)
+    jac = np.asarray(eq.parametric.extra["constraint_residuals_p"].jacobian()(q, np.zeros(eq.n), np.zeros(4),
+                                                                              eq.params, 0, 0)[0])
+    null = np.linalg.svd(jac)[2][np.linalg.matrix_rank(jac):].T  # velocities that keep both contacts still
+    assert null.shape[1] == eq.n - 4
+    qd = null @ rng.normal(size=null.shape[1])
+    anchors = np.asarray(eq.points_fn(q))[:, [eq.point_names.index("stance_foot.mtp"),
+                                              eq.point_names.index("swing_foot.heel")]].T.ravel()
+    tau = np.zeros(len(eq.moment_joints))
+    y0 = np.concatenate([q, qd])
+    n = eq.n
+    sol = solve_ivp(lambda t, y: np.concatenate([y[n:], np.asarray(eq.accel_fn(y[:n], y[n:], tau)).ravel()]),
+                    (0.0, 0.2), y0, method="DOP853", rtol=1e-12, atol=1e-12, dense_output=True)
+    assert sol.status == 0
+    worst_pos, energies = 0.0, []
+    bw = model.total_mass_kg * model.gravity_mps2
+    for t in np.linspace(0.0, 0.2, 41):
+        y = sol.sol(t)
+        pos, vel = (np.asarray(v).ravel() for v in eq.constraint_residuals_fn(y[:n], y[n:], anchors))
+        worst_pos = max(worst_pos, np.max(np.abs(pos)), np.max(np.abs(vel)))
+        qdd = np.asarray(eq.accel_fn(y[:n], y[n:], tau)).ravel()
+        out = np.asarray(eq.outputs_fn(y[:n], y[n:], qdd)).ravel()
+        energies.append(out[5] + out[6])
+        contact = dict(zip(eq.contact_output_names, np.asarray(eq.contact_outputs_fn(y[:n], y[n:], tau)).ravel()))
+        # Only gravity and the two contacts act: their forces are the whole-body M (a_COM + g).
+        assert abs(contact["grf_x_N"] - out[0]) < 1e-8 * bw and abs(contact["grf_y_N"] - out[1]) < 1e-8 * bw
+        assert contact["grf_y_N"] == pytest.approx(contact["stance_foot.mtp.grf_y_N"]
+                                                   + contact["swing_foot.heel.grf_y_N"], rel=1e-12)
+    energies = np.array(energies)
+    print(f"double support: contact drift {worst_pos:.1e}, energy drift {np.ptp(energies) / abs(energies[0]):.1e}")
+    assert worst_pos < 1e-6
+    assert np.ptp(energies) < 1e-8 * abs(energies[0])
+    assert np.ptp(sol.y[names.index("hat")]) > 1e-3  # it moves
