@@ -7,7 +7,8 @@ In one process, per model (all its phases), median wall times of
 * ``new/mem``: ``derive`` for a new subject whose structure this process already holds;
 * ``warm``: ``derive`` repeated for the same subject (the memo);
 
-then a 0.36 s simulation (Winter's moments, CVODES) of a new subject against a warm repeat.
+then a 0.36 s simulation (Winter's moments, CVODES) of a new subject against a warm repeat (the
+description, reference and moments of each new subject are built outside the timed call).
 Each new subject has a mass and height no earlier call used. The disk cache is a
 temporary directory (warmed first), so the figures do not depend on ~/.cache.
 
@@ -98,7 +99,8 @@ def _simulation_rows(sim_repeats: int, repeats: int):
     for number in (3, 5):
         warm = case(number, 80.0, 1.8)
         run(*warm)
-        new = _median_ms(lambda: run(*case(number, *_new_subject())), sim_repeats)
+        fresh = iter([case(number, *_new_subject()) for _ in range(sim_repeats)])  # built outside the timing
+        new = _median_ms(lambda: run(*next(fresh)), sim_repeats)
         print(f"M{number:<6}{new:>20.1f}{_median_ms(lambda: run(*warm), repeats):>13.1f}")
 
 
