@@ -290,3 +290,41 @@ def test_double_support_closed_loop_of_model_5():
     assert worst_pos < 1e-6
     assert np.ptp(energies) < 1e-8 * abs(energies[0])
     assert np.ptp(sol.y[names.index("hat")]) > 1e-3  # it moves
+
+
+def _momenta(eq, model, q, qd):
+    """Linear momentum (2,) and angular momentum about the world origin of the whole body (kg m/s, kg m^2/s)."""
+    import casadi as ca
+    qs, qds = ca.SX.sym("q", eq.n), ca.SX.sym("qd", eq.n)
+    pts, ang = eq.points_fn(qs), eq.angles_fn(qs)
+    lin, h = ca.SX.zeros(2), ca.SX(0)
+    for i, s in enumerate(model.segments):
+        r = pts[:, eq.point_names.index(f"{s.name}.com")]
+        v = ca.jtimes(r, qs, qds)
+        lin += s.mass_kg * v
+        h += s.mass_kg * (r[0] * v[1] - r[1] * v[0]) + s.inertia_kgm2 * ca.jtimes(ang[i], qs, qds)
+    out = ca.Function("momenta", [qs, qds], [lin, h])(q, qd)
+    return np.asarray(out[0]).ravel(), float(out[1])
+
+
+def test_impact_onto_a_contact_stops_it_conserves_angular_momentum_about_it_and_loses_energy():
+    """The classic touch-down: a rigid plastic impact at one point keeps the angular momentum about that point."""
+    model = _arm(free=True)
+    eq = derive(model, "stance")
+    rng = np.random.default_rng(8)
+    for _ in range(10):
+        q, _ = _arm_state(*rng.uniform(-1.5, 1.5, 2), 0.0, 0.0)  # the tip at the origin
+        qd_minus = rng.uniform(-3.0, 3.0, eq.n)  # arbitrary: the tip moves into (or along) the ground
+        qd_plus, impulse = (np.asarray(v).ravel() for v in eq.impact_fn(q, qd_minus))
+        pos, vel = (np.asarray(v).ravel() for v in eq.constraint_residuals_fn(q, qd_plus, [0.0, 0.0]))
+        assert np.max(np.abs(vel)) < 1e-12 * max(1.0, np.max(np.abs(qd_minus)))
+        lin_m, h_m = _momenta(eq, model, q, qd_minus)
+        lin_p, h_p = _momenta(eq, model, q, qd_plus)
+        assert abs(h_p - h_m) < 1e-12 * max(1.0, abs(h_m))  # the impulse acts at the origin: no moment about it
+        np.testing.assert_allclose(lin_p - lin_m, impulse, rtol=0, atol=1e-12 * max(1.0, np.max(np.abs(lin_m))))
+        ke = [np.asarray(eq.outputs_fn(q, v, np.zeros(eq.n))).ravel()[5] for v in (qd_minus, qd_plus)]
+        assert ke[1] <= ke[0] + 1e-12 and ke[0] - ke[1] > 1e-6  # a plastic impact dissipates
+        # Already at rest at the contact: nothing happens.
+        again, nothing = (np.asarray(v).ravel() for v in eq.impact_fn(q, qd_plus))
+        np.testing.assert_allclose(again, qd_plus, rtol=0, atol=1e-12)
+        assert np.max(np.abs(nothing)) < 1e-10

@@ -7,7 +7,8 @@ and the equations of motion become
     M q'' + Phi_q^T lambda = f,        Phi_q q'' = -(d/dt Phi_q) q',
 
 solved for ``q''`` and ``lambda`` together (one KKT system, numerically; never a
-symbolic inverse). The force of the ground on the body at each contact
+symbolic inverse). A rigid impact onto the contacts (a new contact at touch-down)
+is the same system at velocity level. The force of the ground on the body at each contact
 follows from ``lambda`` by :func:`gaitladder.conventions.contact_force_from_multiplier`.
 
 Rows: the first contact on a segment pins its x and y. A second contact on
@@ -76,7 +77,10 @@ def contact_functions(model, phase: str, pose, q, qd, tau, p, mass, forcing) -> 
         ``contact_kkt_sx_p`` the same as straight-line SX (LDL^T of M and of the Schur complement), for C code;
         ``contact_outputs_p(q, qd, tau, p)`` -> rows of :func:`contact_output_names`;
         ``constraint_residuals_p(q, qd, anchors, p)`` -> ``(position (2C,), velocity (2C,))``, m and m/s,
-        of every contact against its ground point ``anchors`` (2C,: x0, y0, x1, y1, ...).
+        of every contact against its ground point ``anchors`` (2C,: x0, y0, x1, y1, ...);
+        ``contact_impact_p(q, qd_minus, p)`` -> ``(qd_plus (n,), impulse (2C,))``: a rigid, perfectly plastic
+        impact onto the phase's contacts (``M (q'+ - q'-) + Phi_q^T Lam = 0``, ``Phi_q q'+ = 0``) and the ground's
+        impulse on the body at each contact (N*s; x0, y0, x1, y1, ...).
     """
     rows = contact_rows(model, phase)
     contacts = getattr(model.phase(phase), "contacts", ())
@@ -100,6 +104,14 @@ def contact_functions(model, phase: str, pose, q, qd, tau, p, mass, forcing) -> 
     qdd_sx = a0 - ca.mtimes(y, lam_sx)
     out["contact_kkt_sx_p"] = ca.Function("contact_kkt_sx_p", [q, qd, tau, p], [qdd_sx, lam_sx],
                                           ["q", "qd", "tau", "p"], ["qdd", "lam"])
+
+    # Rigid (plastic) impact onto the contacts: M (q'+ - q'-) + Phi_q^T Lam = 0, Phi_q q'+ = 0 (Lam in N*s).
+    qd_minus = ca.SX.sym("qd_minus", n)
+    lam_imp = ldl_substitute(ldl_factor(schur), ca.mtimes(jac, qd_minus))
+    impulses = _contact_forces(rows, len(contacts), lam_imp)
+    out["contact_impact_p"] = ca.Function(
+        "contact_impact_p", [q, qd_minus, p], [qd_minus - ca.mtimes(y, lam_imp), ca.vertcat(*sum(impulses, []))],
+        ["q", "qd_minus", "p"], ["qd_plus", "impulse"])
 
     mq, mqd, mtau, mp = (ca.MX.sym(k, v.shape[0]) for k, v in (("q", q), ("qd", qd), ("tau", tau), ("p", p)))
     m_mx, f_mx, j_mx, g_mx = parts(mq, mqd, mtau, mp)

@@ -272,6 +272,15 @@ class PhaseEquations:
         return self._contact_function("contact_outputs")
 
     @property
+    def impact_fn(self) -> ca.Function:
+        """``(q, qd_minus) -> (qd_plus (n,), impulse (2C,))``: rigid plastic impact onto this phase's contacts.
+
+        ``qd_plus`` has every contact at rest; ``impulse`` is the ground's impulse on the body at each contact
+        (N*s; x0, y0, x1, y1, ...). For the ``"impact"`` reset of a transition into this phase.
+        """
+        return self._contact_function("contact_impact")
+
+    @property
     def constraint_residuals_fn(self) -> ca.Function:
         """``(q, qd, anchors (2C,)) -> (position (2C,), velocity (2C,))`` residuals (m, m/s) of the contacts."""
         return self._contact_function("constraint_residuals")
