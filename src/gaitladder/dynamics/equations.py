@@ -114,12 +114,14 @@ class PhaseEquations:
     moment_joints : tuple of str
         Joints whose moments (N*m) form ``tau``; ``m = len(moment_joints)``.
     implicit : casadi.Function
-        ``(q, qd, qdd, tau) -> M q'' - f`` (n,).
+        ``(q, qd, qdd, tau) -> M q'' - f`` (n,): the unconstrained part; in a contact phase the
+        residual with the multipliers is :attr:`contact_implicit`.
     mass_fn, forcing_fn : casadi.Function
         ``q -> M`` (n, n), kg*m^2, and ``(q, qd, tau) -> f`` (n,), N*m: generalised forces minus
         velocity and gravity terms.
     accel_fn : casadi.Function
-        ``(q, qd, tau) -> q''`` by a numerical QR solve (an MX linear-solve node).
+        ``(q, qd, tau) -> q''`` by a numerical QR solve (an MX linear-solve node); in a contact phase
+        of the KKT system, so these are the constrained accelerations.
     outputs_fn : casadi.Function
         ``(q, qd, qdd) -> [grf_x_N, grf_y_N, cop_moment_Nm, com_x_m, com_y_m, kinetic_J, potential_J]``.
     angles_fn : casadi.Function

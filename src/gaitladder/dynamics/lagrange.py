@@ -27,11 +27,9 @@ functions as constants.
 """
 from __future__ import annotations
 
-import functools
 import json
 
 import casadi as ca
-import numpy as np
 
 from gaitladder.dynamics import cache as _cache
 from gaitladder.dynamics.cache import CACHE_ENV, cache_dir
