@@ -145,3 +145,14 @@ def test_a_damaged_cache_entry_is_rebuilt(tmp_path, monkeypatch):
     q = np.array([0.1, -0.2])
     np.testing.assert_allclose(np.asarray(eq.mass_fn(q)), np.asarray(lagrange._derive(model, "single_support").mass_fn(q)),
                                rtol=1e-14)
+
+
+def test_structure_without_the_descriptions_own_method_is_its_zero_pattern():
+    from gaitladder.dynamics.parameters import pattern_of_description
+    a, b = build_model(4, **PAPER), build_model(4, **NEW_SUBJECT)
+    assert pattern_of_description(a) == pattern_of_description(b)
+    assert json.dumps(a.to_dict()) != json.dumps(b.to_dict())
+    foot = a.segments[0]
+    flat = replace(a, segments=(replace(foot, com_m=(0.0, foot.com_m[1])),) + a.segments[1:])
+    assert pattern_of_description(flat) != pattern_of_description(a)
+    assert pattern_of_description(a)["phases"][0]["locked_rad"] == {"stance_foot": 0.0}  # locks kept as values

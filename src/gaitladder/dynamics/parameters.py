@@ -12,6 +12,7 @@ one parameter layout and one derivation.
 """
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 from pathlib import Path
@@ -118,6 +119,17 @@ def _pattern(value):
     return repr(value)
 
 
+def pattern_of_description(model) -> dict:
+    """``model.to_dict()`` without the subject: metadata dropped, every number but the locked angles as its zero pattern."""
+    d = model.to_dict()
+    d.pop("mass_kg", None)
+    d.pop("height_m", None)
+    phases = d.pop("phases")  # locked angles are structure (constants of the derivation), not subject numbers
+    base = _pattern(d)
+    base["phases"] = phases
+    return base
+
+
 def structure_of(model) -> dict:
     """A JSON-able dict of ``model`` without the subject's numbers: names, tree, phases (locked angles kept), zero pattern.
 
@@ -126,15 +138,7 @@ def structure_of(model) -> dict:
     its zero pattern. Either way the parameter layout is added, so the zero
     pattern of every parameter is part of the structure.
     """
-    if hasattr(model, "structure"):
-        base = model.structure()
-    else:
-        d = model.to_dict()
-        d.pop("mass_kg", None)
-        d.pop("height_m", None)
-        phases = d.pop("phases")  # locked angles are structure (constants of the derivation), not subject numbers
-        base = _pattern(d)
-        base["phases"] = phases
+    base = model.structure() if hasattr(model, "structure") else pattern_of_description(model)
     return {"description": base, "parameters": list(parameter_names(model)),
             "root": getattr(model, "root", "pinned"),
             "contacts": {p.name: [[c.segment, c.point] for c in getattr(p, "contacts", ())] for p in model.phases}}
@@ -144,6 +148,7 @@ _DERIVATION_SOURCES = ("parameters.py", "kinematics.py", "lagrange.py", "symboli
                        "constraints.py", "equations.py")
 
 
+@functools.lru_cache(maxsize=1)
 def derivation_source_digest() -> str:
     """sha256 of the modules that derive the equations: a changed derivation never reuses old cache entries."""
     here = Path(__file__).parent
