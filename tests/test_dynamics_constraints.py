@@ -328,3 +328,38 @@ def test_impact_onto_a_contact_stops_it_conserves_angular_momentum_about_it_and_
         again, nothing = (np.asarray(v).ravel() for v in eq.impact_fn(q, qd_plus))
         np.testing.assert_allclose(again, qd_plus, rtol=0, atol=1e-12)
         assert np.max(np.abs(nothing)) < 1e-10
+
+
+@pytest.mark.parametrize("case", ["model3_heel_mtp", "arm_tip", "model5_double_support"])
+def test_newton_euler_with_the_contact_forces_needs_nothing_at_the_free_root(case):
+    """Each contact's force (not only their sum) is physical: applied as loads, Newton-Euler balances every segment.
+
+    The free root joint then carries no force and no moment, and the joint moments are the inputs.
+    """
+    from gaitladder.dynamics.inverse import inverse_dynamics
+    if case == "model3_heel_mtp":
+        model = _free_model3()
+    elif case == "arm_tip":
+        model = _arm(free=True)
+    else:
+        model = _free(build_model(5, **PAPER), [("stance_foot", "mtp"), ("swing_foot", "heel")])
+    eq = derive(model, "stance")
+    rng = np.random.default_rng(21)
+    bw = model.total_mass_kg * model.gravity_mps2
+    for _ in range(10):
+        q, qd = rng.uniform(-0.8, 0.8, eq.n), rng.uniform(-3.0, 3.0, eq.n)  # any state: the forces are those of it
+        tau = rng.uniform(-80.0, 80.0, len(eq.moment_joints))
+        qdd = np.asarray(eq.kkt_fn(q, qd, tau)[0]).ravel()
+        out = dict(zip(eq.contact_output_names, np.asarray(eq.contact_outputs_fn(q, qd, tau)).ravel()))
+        forces = {c: [out[f"{c}.grf_x_N"], out[f"{c}.grf_y_N"]] for c in eq.contacts}
+        idr = inverse_dynamics(model, q[2:], qd[2:], qdd[2:], phase="stance", root_m=q[:2],
+                               root_acceleration_mps2=qdd[:2], external_forces_n=forces)
+        assert np.max(np.abs(idr.grf_n)) < 1e-9 * bw and np.max(np.abs(idr.ground_moment_nm)) < 1e-9 * bw
+        np.testing.assert_allclose(idr.moments_nm[0], tau, rtol=0, atol=1e-9 * bw)
+        # And the check can fail: a wrong split between the contacts leaves a load at the root.
+        if len(forces) == 2:
+            a, b = eq.contacts
+            wrong = {a: np.add(forces[a], [0.0, 10.0]), b: np.subtract(forces[b], [0.0, 10.0])}
+            bad = inverse_dynamics(model, q[2:], qd[2:], qdd[2:], phase="stance", root_m=q[:2],
+                                   root_acceleration_mps2=qdd[:2], external_forces_n=wrong)
+            assert np.max(np.abs(bad.ground_moment_nm)) > 1.0 or np.max(np.abs(bad.moments_nm[0] - tau)) > 1.0

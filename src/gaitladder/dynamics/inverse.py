@@ -91,6 +91,29 @@ def _perp(v: np.ndarray) -> np.ndarray:
     return np.stack([-v[:, 1], v[:, 0]], axis=-1)
 
 
+def _pairs(name: str, values, n: int) -> np.ndarray:
+    """``values`` as (n, 2) samples of (x, y); a single (2,) pair is repeated."""
+    arr = np.asarray(values, dtype=float)
+    if arr.shape == (2,):
+        arr = np.broadcast_to(arr, (n, 2))
+    if arr.shape != (n, 2) or not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite with shape ({n}, 2) or (2,), got {np.shape(values)}")
+    return arr
+
+
+def _external_loads(model, pose, forces, n: int) -> dict:
+    """segment -> [(landmark world positions (n, 2), force (n, 2))] of the given landmark forces."""
+    loads = {}
+    for name, value in (forces or {}).items():
+        seg, _, label = name.partition(".")
+        if seg not in pose.landmarks or label not in pose.landmarks[seg]:
+            raise ValueError(f"external force at {name!r}: {model.name} has no such landmark; give "
+                             "'<segment>.<landmark>'")
+        loads.setdefault(seg, []).append((_stacked(pose.landmarks[seg][label], n),
+                                          _pairs(f"external force at {name}", value, n)))
+    return loads
+
+
 def _as_samples(name: str, values, n_segments: int) -> np.ndarray:
     arr = np.asarray(values, dtype=float)
     if arr.ndim == 1:
@@ -133,7 +156,8 @@ def _check_locks(model, phases, theta, omega, alpha):
 
 
 def inverse_dynamics(model: ModelDescription, angles_rad, velocities_rps, accelerations_rps2, *,
-                     phase: str | Sequence[str]) -> InverseDynamicsResult:
+                     phase: str | Sequence[str], root_m=None, root_acceleration_mps2=None,
+                     external_forces_n=None) -> InverseDynamicsResult:
     """Joint reaction forces and moments, GRF and COP of ``model`` moving as given.
 
     Parameters
@@ -150,6 +174,14 @@ def inverse_dynamics(model: ModelDescription, angles_rad, velocities_rps, accele
         The phase of all samples, or of each sample (e.g. ``SimulationResult.phase``).
         Segments the phase locks must sit at their locked angle, at rest. Only
         phases that lock nothing or only the root are supported.
+    root_m, root_acceleration_mps2 : array_like, shape (N, 2) or (2,), optional
+        World position (m) and acceleration (m/s^2) of the root joint; default
+        ``model.root_origin_m`` at rest (a pinned root). Give them for a free base.
+    external_forces_n : mapping of ``"<segment>.<landmark>"`` to array_like (N, 2) or (2,), optional
+        Forces (N) acting on the body at landmarks, e.g. the contact forces of a
+        contact phase. The root's load (``grf_n``, ``ground_moment_nm``) is then
+        what the root joint must supply on top of them: zero, up to rounding, for
+        a free base whose contacts carry the whole load.
 
     Returns
     -------
@@ -178,13 +210,18 @@ def inverse_dynamics(model: ModelDescription, angles_rad, velocities_rps, accele
 
     # Positions from the one forward kinematics; accelerations by the rigid-body rule, root to leaves:
     # a_point = a_joint + alpha k x r - omega^2 r, with r the point relative to the segment's joint.
-    pose = forward_kinematics(model, {nm: theta[:, i] for i, nm in enumerate(names)})
+    root_xy = None if root_m is None else _pairs("root_m", root_m, n)
+    pose = forward_kinematics(model, {nm: theta[:, i] for i, nm in enumerate(names)},
+                              root_m=None if root_xy is None else (root_xy[:, 0], root_xy[:, 1]))
     joint_pos = {k: _stacked(v, n) for k, v in pose.joints.items()}
     com_pos = {k: _stacked(v, n) for k, v in pose.coms.items()}
+    root_acc = (np.zeros((n, 2)) if root_acceleration_mps2 is None
+                else _pairs("root_acceleration_mps2", root_acceleration_mps2, n))
+    loads = _external_loads(model, pose, external_forces_n, n)
     joint_acc, com_acc = {}, {}
     for i, s in enumerate(segs):
         if s.parent is None:
-            a = np.zeros((n, 2))  # the root pivots on the ground: its joint is fixed in the world
+            a = root_acc  # pinned: the root joint is fixed in the world (zero)
         else:
             k = index[s.parent]
             r = joint_pos[s.name] - joint_pos[s.parent]
@@ -203,6 +240,9 @@ def inverse_dynamics(model: ModelDescription, angles_rad, velocities_rps, accele
         c = com_pos[s.name]
         f_in = s.mass_kg * (com_acc[s.name] + g_up)
         m_in = s.inertia_kgm2 * alpha[:, i]
+        for point, f_ext in loads.get(s.name, ()):
+            f_in = f_in - f_ext
+            m_in = m_in - _cross(point - c, f_ext)
         for ch in children[s.name]:
             f_in = f_in + force[ch.name]
             m_in = m_in + moment[ch.name] + _cross(joint_pos[ch.name] - c, force[ch.name])
