@@ -1,7 +1,8 @@
 """Newton-Euler inverse dynamics of any model description: joint forces and moments, GRF and COP from segment kinematics.
 
 This is the project's independent cross-check of :mod:`gaitladder.dynamics.lagrange`: it
-uses numpy only (no sympy, no CasADi, nothing from the Lagrange derivation).
+uses numpy only (no sympy, no CasADi, no energy or mass matrix); only the
+positions come from the shared :mod:`gaitladder.dynamics.kinematics`.
 From every segment's absolute angle, angular velocity and angular acceleration
 it computes the tree kinematics (joint and centre-of-mass accelerations), then
 walks the tree from the leaves to the root, solving each segment's free-body
@@ -23,6 +24,7 @@ from typing import Sequence
 
 import numpy as np
 
+from gaitladder.dynamics.kinematics import forward_kinematics
 from gaitladder.model.description import ModelDescription
 
 LOCK_TOLERANCE_RAD = 1e-9
@@ -74,10 +76,9 @@ class InverseDynamicsResult:
     com_accelerations_mps2: np.ndarray
 
 
-def _rotate(angle_rad: np.ndarray, vec) -> np.ndarray:
-    """World components (N, 2) of the local vector ``vec`` rotated by ``angle_rad`` (N,)."""
-    c, s = np.cos(angle_rad), np.sin(angle_rad)
-    return np.stack([c * vec[0] - s * vec[1], s * vec[0] + c * vec[1]], axis=-1)
+def _stacked(xy, n: int) -> np.ndarray:
+    """An (x, y) pair of scalars or (N,) arrays as an (N, 2) array."""
+    return np.stack([np.broadcast_to(np.asarray(c, dtype=float), (n,)) for c in xy], axis=-1)
 
 
 def _cross(r: np.ndarray, f: np.ndarray) -> np.ndarray:
@@ -88,6 +89,29 @@ def _cross(r: np.ndarray, f: np.ndarray) -> np.ndarray:
 def _perp(v: np.ndarray) -> np.ndarray:
     """k x v for (N, 2) v: the rotation of v by +90 degrees."""
     return np.stack([-v[:, 1], v[:, 0]], axis=-1)
+
+
+def _pairs(name: str, values, n: int) -> np.ndarray:
+    """``values`` as (n, 2) samples of (x, y); a single (2,) pair is repeated."""
+    arr = np.asarray(values, dtype=float)
+    if arr.shape == (2,):
+        arr = np.broadcast_to(arr, (n, 2))
+    if arr.shape != (n, 2) or not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite with shape ({n}, 2) or (2,), got {np.shape(values)}")
+    return arr
+
+
+def _external_loads(model, pose, forces, n: int) -> dict:
+    """segment -> [(landmark world positions (n, 2), force (n, 2))] of the given landmark forces."""
+    loads = {}
+    for name, value in (forces or {}).items():
+        seg, _, label = name.partition(".")
+        if seg not in pose.landmarks or label not in pose.landmarks[seg]:
+            raise ValueError(f"external force at {name!r}: {model.name} has no such landmark; give "
+                             "'<segment>.<landmark>'")
+        loads.setdefault(seg, []).append((_stacked(pose.landmarks[seg][label], n),
+                                          _pairs(f"external force at {name}", value, n)))
+    return loads
 
 
 def _as_samples(name: str, values, n_segments: int) -> np.ndarray:
@@ -132,7 +156,8 @@ def _check_locks(model, phases, theta, omega, alpha):
 
 
 def inverse_dynamics(model: ModelDescription, angles_rad, velocities_rps, accelerations_rps2, *,
-                     phase: str | Sequence[str]) -> InverseDynamicsResult:
+                     phase: str | Sequence[str], root_m=None, root_acceleration_mps2=None,
+                     external_forces_n=None) -> InverseDynamicsResult:
     """Joint reaction forces and moments, GRF and COP of ``model`` moving as given.
 
     Parameters
@@ -149,6 +174,14 @@ def inverse_dynamics(model: ModelDescription, angles_rad, velocities_rps, accele
         The phase of all samples, or of each sample (e.g. ``SimulationResult.phase``).
         Segments the phase locks must sit at their locked angle, at rest. Only
         phases that lock nothing or only the root are supported.
+    root_m, root_acceleration_mps2 : array_like, shape (N, 2) or (2,), optional
+        World position (m) and acceleration (m/s^2) of the root joint; default
+        ``model.root_origin_m`` at rest (a pinned root). Give them for a free base.
+    external_forces_n : mapping of ``"<segment>.<landmark>"`` to array_like (N, 2) or (2,), optional
+        Forces (N) acting on the body at landmarks, e.g. the contact forces of a
+        contact phase. The root's load (``grf_n``, ``ground_moment_nm``) is then
+        what the root joint must supply on top of them: zero, up to rounding, for
+        a free base whose contacts carry the whole load.
 
     Returns
     -------
@@ -175,22 +208,26 @@ def inverse_dynamics(model: ModelDescription, angles_rad, velocities_rps, accele
     index = {s.name: i for i, s in enumerate(segs)}
     g_up = np.array([0.0, model.gravity_mps2])  # -gravity: m (a - g_vec) = m (a + g_up)
 
-    # Forward pass (root to leaves): joint positions and accelerations, COM positions and accelerations.
-    joint_pos, joint_acc = {}, {}
-    com_pos, com_acc = {}, {}
-    origin = np.broadcast_to(np.asarray(model.root_origin_m, dtype=float), (n, 2))
+    # Positions from the one forward kinematics; accelerations by the rigid-body rule, root to leaves:
+    # a_point = a_joint + alpha k x r - omega^2 r, with r the point relative to the segment's joint.
+    root_xy = None if root_m is None else _pairs("root_m", root_m, n)
+    pose = forward_kinematics(model, {nm: theta[:, i] for i, nm in enumerate(names)},
+                              root_m=None if root_xy is None else (root_xy[:, 0], root_xy[:, 1]))
+    joint_pos = {k: _stacked(v, n) for k, v in pose.joints.items()}
+    com_pos = {k: _stacked(v, n) for k, v in pose.coms.items()}
+    root_acc = (np.zeros((n, 2)) if root_acceleration_mps2 is None
+                else _pairs("root_acceleration_mps2", root_acceleration_mps2, n))
+    loads = _external_loads(model, pose, external_forces_n, n)
+    joint_acc, com_acc = {}, {}
     for i, s in enumerate(segs):
         if s.parent is None:
-            # The root pivots on the ground: its joint is fixed in the world.
-            p, a = origin.copy(), np.zeros((n, 2))
+            a = root_acc  # pinned: the root joint is fixed in the world (zero)
         else:
             k = index[s.parent]
-            r = _rotate(theta[:, k], s.joint_position_in_parent_m)
-            p = joint_pos[s.parent] + r
+            r = joint_pos[s.name] - joint_pos[s.parent]
             a = joint_acc[s.parent] + alpha[:, k, None] * _perp(r) - omega[:, k, None] ** 2 * r
-        joint_pos[s.name], joint_acc[s.name] = p, a
-        r = _rotate(theta[:, i], s.com_m)
-        com_pos[s.name] = p + r
+        joint_acc[s.name] = a
+        r = com_pos[s.name] - joint_pos[s.name]
         com_acc[s.name] = a + alpha[:, i, None] * _perp(r) - omega[:, i, None] ** 2 * r
 
     # Backward pass (leaves to root) over each segment's free-body diagram:
@@ -203,6 +240,9 @@ def inverse_dynamics(model: ModelDescription, angles_rad, velocities_rps, accele
         c = com_pos[s.name]
         f_in = s.mass_kg * (com_acc[s.name] + g_up)
         m_in = s.inertia_kgm2 * alpha[:, i]
+        for point, f_ext in loads.get(s.name, ()):
+            f_in = f_in - f_ext
+            m_in = m_in - _cross(point - c, f_ext)
         for ch in children[s.name]:
             f_in = f_in + force[ch.name]
             m_in = m_in + moment[ch.name] + _cross(joint_pos[ch.name] - c, force[ch.name])
