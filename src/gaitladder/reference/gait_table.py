@@ -46,6 +46,15 @@ OPTIONAL_COLUMNS = (
     "grf_anterior_N_per_kg", "grf_vertical_N_per_kg", "grf_vertical_sd_N_per_kg",
     "hip_extensor_moment_Nm_per_kg", "knee_extensor_moment_Nm_per_kg", "ankle_plantarflexor_moment_Nm_per_kg",
 )
+#: Gait-trial columns (:mod:`gaitladder.reference.trial.format`): the other leg, each foot's GRF and COP, the trunk.
+TRIAL_COLUMNS = (
+    "contralateral_hip_flexion_deg", "contralateral_knee_flexion_deg", "contralateral_ankle_dorsiflexion_deg",
+    "contralateral_hip_extensor_moment_Nm_per_kg", "contralateral_knee_extensor_moment_Nm_per_kg",
+    "contralateral_ankle_plantarflexor_moment_Nm_per_kg",
+    "contralateral_grf_anterior_N_per_kg", "contralateral_grf_vertical_N_per_kg",
+    "cop_x_m", "contralateral_cop_x_m", "trunk_angle_deg",
+)
+OPTIONAL_COLUMNS = OPTIONAL_COLUMNS + TRIAL_COLUMNS
 _MOMENT_COLUMN = {"hip_flexion": "hip_extensor_moment_Nm_per_kg", "knee_flexion": "knee_extensor_moment_Nm_per_kg",
                   "ankle_dorsiflexion": "ankle_plantarflexor_moment_Nm_per_kg"}
 

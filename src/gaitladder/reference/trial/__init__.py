@@ -1,0 +1,1 @@
+"""Real lab trials (C3D, TRC, OpenSim files) read into one documented gait-trial format (:class:`GaitTrial`)."""

@@ -1,0 +1,404 @@
+"""Build one GaitTrial from a lab recording (C3D/TRC) or OpenSim files, with a TrialReport of what was found and where from."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+from gaitladder.conventions import GRAVITY_MPS2
+from gaitladder.errors import UserError
+from gaitladder.frozen import FrozenMap
+from gaitladder.reference.markers import MarkerError, butterworth_zero_lag
+from gaitladder.reference.trial import angles as ang
+from gaitladder.reference.trial import events as ev
+from gaitladder.reference.trial.axes import LabAxes, detect_axes
+from gaitladder.reference.trial.format import GaitTrial
+from gaitladder.reference.trial.joint_centres import hip_joint_centres, mid_point
+from gaitladder.reference.trial.marker_sets import choose_marker_set
+from gaitladder.reference.trial.recording import SIDES, LabRecording
+
+MAX_GAP_S = 0.1
+"""Longest marker gap (s) filled by cubic spline; longer gaps are an error."""
+STEP_PCT = 1.0
+"""Row spacing of the trial, % of the stride."""
+_OTHER = {"right": "left", "left": "right"}
+
+
+@dataclass(frozen=True)
+class TrialReport:
+    """What :func:`build_trial` found and where from (printed by ``gaitladder trial``).
+
+    Attributes
+    ----------
+    events : tuple of LabEvent
+        Every event used, with its source.
+    stride_s : (float, float)
+        The stride's heel strikes, s.
+    single_support_s : (float, float)
+        Contralateral toe-off and heel strike within the stride, s (NaN if not found).
+    contacts : tuple of PlateContact
+        Each plate contact and the foot it went to.
+    mass_from, height_from : str
+    axes : LabAxes or None
+    marker_preset : str
+    notes : tuple of str
+        Everything else worth saying (gap fills, fall-backs, stored angles present).
+    """
+
+    events: tuple
+    stride_s: tuple
+    single_support_s: tuple
+    contacts: tuple
+    mass_from: str
+    height_from: str
+    axes: LabAxes | None
+    marker_preset: str
+    notes: tuple = field(default_factory=tuple)
+
+    def lines(self) -> list[str]:
+        """Human-readable lines, one fact each."""
+        out = [f"stride: heel strike {self.stride_s[0]:.3f} s to {self.stride_s[1]:.3f} s"]
+        ss = self.single_support_s
+        out.append(f"single support: {ss[0]:.3f} s to {ss[1]:.3f} s (contralateral toe-off to heel strike)")
+        out += [f"event: {e.side} {e.kind.replace('_', ' ')} at {e.time_s:.3f} s from {e.source}" for e in self.events]
+        out += [f"{c.plate}: loaded {c.on_s:.3f}-{c.off_s:.3f} s -> "
+                + (f"{c.side} foot ({c.how})" if c.side else f"no foot ({c.how})") for c in self.contacts]
+        out += [f"mass: {self.mass_from}", f"height: {self.height_from}"]
+        if self.axes is not None:
+            out.append(f"axes: {self.axes.source}")
+        out.append(f"markers: {self.marker_preset}")
+        return out + list(self.notes)
+
+
+# --------------------------------------------------------------------------- markers
+
+def _fill_gaps(recording, labels, notes):
+    """Needed markers with gaps <= MAX_GAP_S filled by cubic spline; UserError for a longer gap."""
+    t = recording.time_s
+    out = dict(recording.markers_m)
+    filled = []
+    for lab in labels:
+        xyz = recording.markers_m[lab]
+        bad = ~np.all(np.isfinite(xyz), axis=1)
+        if not bad.any():
+            continue
+        for s, e in ev.runs(bad):
+            length = (min(e + 1, len(t) - 1) - max(s - 1, 0)) / recording.rate_hz
+            if length > MAX_GAP_S or s == 0 or e == len(t) - 1:
+                raise UserError(f"marker {lab} is missing for {length:.2f} s from t = {t[s]:.2f} s (longer than "
+                                f"{MAX_GAP_S:g} s, or at the record's edge); fill the gap in the lab software or "
+                                "map another marker to its role with --marker-map")
+        good = ~bad
+        out[lab] = np.where(bad[:, None], CubicSpline(t[good], xyz[good], axis=0)(t), xyz)
+        filled.append(f"{lab} ({np.count_nonzero(bad)} frames)")
+    if filled:
+        notes.append(f"filled marker gaps <= {MAX_GAP_S:g} s by cubic spline: {', '.join(filled)}")
+    return recording.with_markers(out)
+
+
+def _filtered(recording, labels, cutoff_hz):
+    try:
+        return {lab: butterworth_zero_lag(recording.markers_m[lab], rate_hz=recording.rate_hz, cutoff_hz=cutoff_hz)
+                for lab in labels}
+    except MarkerError as exc:
+        raise UserError(str(exc) if "; " in str(exc) else f"{exc}; check --cutoff and the record") from None
+
+
+# --------------------------------------------------------------------------- kinematics of a marker trial
+
+@dataclass(frozen=True)
+class _Kinematics:
+    """Per-frame sagittal quantities of a trial on one clock (s): angles deg, positions m (forward)."""
+
+    time_s: np.ndarray
+    joint_deg: dict          # side -> {"hip_flexion": (N,), "knee_flexion":..., "ankle_dorsiflexion":...}
+    trunk_deg: np.ndarray | None
+    pelvis_fwd_m: np.ndarray | None
+    heel_fwd_m: dict         # side -> (N,)
+    toe_fwd_m: dict
+
+
+def _marker_kinematics(recording, mset, axes, cutoff_hz, hip_method, events_for_neutral, notes):
+    labels = sorted(set(mset.labels.values()))
+    m = _filtered(recording, labels, cutoff_hz)
+    sag = {k: axes.sagittal(v) for k, v in m.items()}
+    psis = [m[mset[f"{s}_psis"]] for s in SIDES if mset.get(f"{s}_psis")]
+    mid_psis = np.mean(psis, axis=0) if len(psis) else m[mset["sacrum"]]
+    hips = dict(zip(SIDES, hip_joint_centres(m[mset["right_asis"]], m[mset["left_asis"]], mid_psis,
+                                             method=hip_method)))
+    mid_asis = 0.5 * (m[mset["right_asis"]] + m[mset["left_asis"]])
+    pelvis_deg = ang.from_horizontal_deg(axes.sagittal(mid_psis), axes.sagittal(mid_asis))
+    t = recording.time_s
+    joint, heel, toe = {}, {}, {}
+    for s in SIDES:
+        knee = mid_point(m[mset[f"{s}_knee_lateral"]], m.get(mset.get(f"{s}_knee_medial")))
+        ankle = mid_point(m[mset[f"{s}_ankle_lateral"]], m.get(mset.get(f"{s}_ankle_medial")))
+        h, f = sag[mset[f"{s}_heel"]], sag[mset[f"{s}_toe"]]
+        line = ang.from_horizontal_deg(h, f)
+        strikes = [e.time_s for e in events_for_neutral if e.side == s and e.kind == "heel_strike"]
+        neutral = (ang.foot_neutral_deg(t, line, strikes[0], strikes[1] - strikes[0]) if len(strikes) >= 2
+                   else float(np.median(line)))
+        joint[s] = ang.leg_joint_angles_deg(pelvis_deg=pelvis_deg, hip=axes.sagittal(hips[s]),
+                                            knee=axes.sagittal(knee), ankle=axes.sagittal(ankle), heel=h, toe=f,
+                                            foot_neutral=neutral)
+        heel[s], toe[s] = h[:, 0], f[:, 0]
+        notes.append(f"{s} foot: heel -> toe line neutral (foot-flat) angle {neutral:.1f} deg")
+    trunk = None
+    thorax = [m[mset[r]] for r in ("c7", "sternum") if mset.get(r)]
+    if thorax:
+        top = axes.sagittal(np.mean(thorax, axis=0))
+        trunk = ang.from_vertical_deg(axes.sagittal(0.5 * (hips["right"] + hips["left"])), top)
+    return _Kinematics(time_s=t, joint_deg=joint, trunk_deg=trunk, pelvis_fwd_m=axes.sagittal(mid_asis)[:, 0],
+                       heel_fwd_m=heel, toe_fwd_m=toe)
+
+
+# --------------------------------------------------------------------------- ground reactions per foot
+
+def _foot_states(events, side, t):
+    """For each time in ``t``: True in stance, False in swing, per the foot's events (before the first: the next)."""
+    own = [e for e in events if e.side == side]
+    if not own:
+        return np.full(t.shape, True)
+    times = np.array([e.time_s for e in own])
+    stance_after = np.array([e.kind == "heel_strike" for e in own])
+    idx = np.searchsorted(times, t, side="left") - 1  # an event at t itself starts after t
+    return np.where(idx >= 0, stance_after[np.clip(idx, 0, None)], ~stance_after[0])
+
+
+def _foot_grf(plates, contacts, events, side, t, axes):
+    """One foot's GRF on the body (forward, up; N) and COP forward (m, lab) at times ``t``; NaN where unknown.
+
+    Known in swing (zero) and in a stance that one of the foot's plate contacts overlaps.
+    """
+    force = np.zeros((t.size, 2))
+    cop = np.full(t.size, np.nan)
+    stance = _foot_states(events, side, t)
+    known = ~stance
+    mine = [c for c in contacts if c.side == side]
+    for s, e in ev.runs(stance):
+        if any(c.on_s <= t[e] and c.off_s >= t[s] for c in mine):
+            known[s:e + 1] = True
+    for c in mine:
+        p = plates[c.plate]
+        f = axes.sagittal(p.force_n)
+        inside = (t >= c.on_s) & (t <= c.off_s)
+        for k in (0, 1):
+            force[inside, k] += np.interp(t[inside], p.time_s, f[:, k])
+        cop_fwd = axes.sagittal(p.cop_m)[:, 0]
+        ok = np.isfinite(cop_fwd)
+        cop[inside] = np.interp(t[inside], p.time_s[ok], cop_fwd[ok])
+    force[~known] = np.nan
+    return force, cop
+
+
+def _mass_from_plates(plates, contacts, events, axes, stride):
+    """(mass kg, how) from the mean total vertical plate force / g over the stride, or over the whole steps in
+    the record where every stance is on a plate; None if neither."""
+    t = np.arange(min(p.time_s[0] for p in plates.values()), max(p.time_s[-1] for p in plates.values()), 0.001)
+    total = sum(_foot_grf(plates, contacts, events, s, t, axes)[0][:, 1] for s in SIDES)
+    inside = (t >= stride[0]) & (t <= stride[1])
+    if np.all(np.isfinite(total[inside])):
+        return float(np.mean(total[inside]) / GRAVITY_MPS2), (
+            "estimated: mean total vertical plate force over the stride / g (both feet's stance on plates)")
+    strikes = sorted(e.time_s for e in events if e.kind == "heel_strike")
+    steps = [(a, b) for a, b in zip(strikes, strikes[1:]) if np.all(np.isfinite(total[(t >= a) & (t <= b)]))
+             and np.any((t >= a) & (t <= b))]
+    if not steps:
+        return None, ""
+    w = np.concatenate([total[(t >= a) & (t <= b)] for a, b in steps])
+    spans = ", ".join(f"{a:.3f}-{b:.3f} s" for a, b in steps)
+    return float(np.mean(w) / GRAVITY_MPS2), (
+        f"estimated: mean total vertical plate force / g over the whole step(s) {spans} with every stance on a "
+        "plate (no full stride has both feet on plates)")
+
+
+# --------------------------------------------------------------------------- stride and table
+
+def _stride(events, side, n, source):
+    strikes = [e for e in events if e.side == side and e.kind == "heel_strike"]
+    if len(strikes) < n + 1:
+        raise UserError(f"{source}: {len(strikes)} {side} heel strike(s) found, so no full stride {n} "
+                        f"(less than one full stride); give a trial from one {side} heel strike past the next, "
+                        "or another --side/--stride")
+    return strikes[n - 1].time_s, strikes[n].time_s
+
+
+def _first_between(events, side, kind, a, b):
+    for e in events:
+        if e.side == side and e.kind == kind and a < e.time_s < b:
+            return e.time_s
+    return float("nan")
+
+
+def _assemble(*, kin, events, side, stride, grf_by_side, mass, height, sources, notes, moments_by_side=None):
+    """The GaitTrial over ``stride`` (s) from per-frame kinematics, events and per-foot GRF/COP."""
+    t0, t1 = stride
+    duration = t1 - t0
+    pct = np.arange(0.0, 100.0 + 1e-9, STEP_PCT)
+    tq = t0 + pct / 100.0 * duration
+    other = _OTHER[side]
+    cols = {}
+    for prefix, s in (("", side), ("contralateral_", other)):
+        for name, v in kin.joint_deg[s].items():
+            cols[f"{prefix}{name}_deg"] = CubicSpline(kin.time_s, v)(tq)
+        for name, v in (moments_by_side or {}).get(s, {}).items():
+            cols[prefix + name] = np.interp(tq, v[0], v[1]) / mass
+        if grf_by_side is not None:
+            force, cop, origin = grf_by_side[s]
+            cols[f"{prefix}grf_anterior_N_per_kg"] = force[:, 0] / mass
+            cols[f"{prefix}grf_vertical_N_per_kg"] = force[:, 1] / mass
+            cols[f"{prefix}cop_x_m"] = cop - origin
+    if grf_by_side is not None and not np.all(np.isfinite(cols["grf_vertical_N_per_kg"])):
+        notes.append(f"the {side} foot's GRF is not known over the whole stride (a stance off the plates): "
+                     "its grf_* and cop_x_m columns are left empty")
+        for c in ("grf_anterior_N_per_kg", "grf_vertical_N_per_kg", "cop_x_m"):
+            cols[c] = np.full(pct.size, np.nan)
+    if kin.trunk_deg is not None:
+        cols["trunk_angle_deg"] = CubicSpline(kin.time_s, kin.trunk_deg)(tq)
+    speed = float("nan")
+    if kin.pelvis_fwd_m is not None:
+        a, b = np.interp([t0, t1], kin.time_s, kin.pelvis_fwd_m)
+        speed = float((b - a) / duration)
+    pct_of = lambda x: 100.0 * (x - t0) / duration  # noqa: E731
+    return GaitTrial(
+        percent_stride=pct, columns=FrozenMap(cols), stride_time_s=float(duration),
+        toe_off_pct=pct_of(_first_between(events, side, "toe_off", t0, t1)),
+        contralateral_toe_off_pct=pct_of(_first_between(events, other, "toe_off", t0, t1)),
+        contralateral_heel_strike_pct=pct_of(_first_between(events, other, "heel_strike", t0, t1)),
+        mass_kg=float(mass), height_m=float(height), speed_mps=speed, side=side, sources=tuple(sources),
+        notes=tuple(notes))
+
+
+def _subject(recording_subject, mass_kg, height_m):
+    """(mass, said, height, said) from the options, else the file; None where neither gives it."""
+    mass = height = None
+    m_from = h_from = ""
+    if mass_kg is not None:
+        mass, m_from = float(mass_kg), "given (--mass)"
+    elif "mass_kg" in recording_subject:
+        mass, m_from = recording_subject["mass_kg"], f"{recording_subject['from']}"
+    if height_m is not None:
+        height, h_from = float(height_m), "given (--height)"
+    elif "height_m" in recording_subject:
+        height, h_from = recording_subject["height_m"], f"{recording_subject['from']}"
+    for v, name, lo, hi, unit in ((mass, "mass", 20, 250, "kg"), (height, "height", 0.8, 2.5, "m")):
+        if v is not None and not lo <= v <= hi:
+            raise UserError(f"body {name} {v:g} {unit} is implausible; give --{name} in {unit} ({lo}-{hi})")
+    return mass, m_from, height, h_from
+
+
+def _check_side_stride(side, stride):
+    if side not in SIDES:
+        raise UserError(f"side {side!r} is not right or left; give --side right or --side left")
+    if not (isinstance(stride, int) and stride >= 1):
+        raise UserError(f"stride {stride!r} must be a whole number >= 1; e.g. --stride 1")
+
+
+# --------------------------------------------------------------------------- marker trials (C3D, TRC)
+
+def build_trial(recording: LabRecording, *, side: str = "right", stride: int = 1, mass_kg: float | None = None,
+                height_m: float | None = None, marker_map: dict | None = None, forward_axis: str | None = None,
+                up_axis: str | None = None, cutoff_hz: float = 6.0, hip_method: str = "harrington2007",
+                ignore_events: bool = False, ignore_plates: bool = False) -> tuple[GaitTrial, TrialReport]:
+    """One stride of ``recording`` (C3D or TRC) in the gait-trial format, and the report of how it was found.
+
+    Parameters
+    ----------
+    recording : LabRecording
+    side : {"right", "left"}
+        The leg whose stride (heel strike to heel strike) is taken.
+    stride : int
+        Which of that leg's strides in the record, from 1.
+    mass_kg, height_m : float, optional
+        Body mass (kg) and height (m); they override the file's SUBJECT values.
+    marker_map : dict of role to label, optional
+        Overrides of the marker preset (:mod:`gaitladder.reference.trial.marker_sets`).
+    forward_axis, up_axis : str, optional
+        Lab axes (``+x``, ``-y``...); detected when not given (:mod:`.axes`).
+    cutoff_hz : float
+        Zero-lag 4th-order Butterworth cut-off for the markers, Hz (Winter: 6 Hz).
+    hip_method : {"harrington2007", "bell1990"}
+    ignore_events, ignore_plates : bool
+        Leave out the file's EVENT group / force plates (to use, or test, the fall-backs).
+
+    Returns
+    -------
+    (GaitTrial, TrialReport)
+
+    Raises
+    ------
+    UserError
+        One line naming the problem and the fix.
+    """
+    _check_side_stride(side, stride)
+    rec = recording.without(events=ignore_events, plates=ignore_plates)
+    notes = []
+    mset = choose_marker_set(list(rec.markers_m), marker_map=marker_map)
+    rec = _fill_gaps(rec, sorted(set(mset.labels.values())), notes)
+    pelvis_labels = [mset[f"{s}_asis"] for s in SIDES]
+    foot_labels = [mset[f"{s}_{r}"] for s in SIDES for r in ("heel", "toe")]
+    axes = detect_axes(rec, pelvis_labels, foot_labels, forward=forward_axis, up=up_axis)
+    up_index = "xyz".index(axes.up[1])
+    # Events: the file's own, else plates + kinematics.
+    contacts = []
+    if rec.plates:
+        contacts = [c for p in rec.plates for c in ev.plate_contacts(p, up_index)]
+        if not contacts:
+            raise UserError(f"{rec.source}: the force plates never load above {ev.CONTACT_THRESHOLD_N:g} N; check "
+                            "the plate channels and zeroing in the lab software")
+        feet = {s: _filtered(rec, [mset[f"{s}_heel"], mset[f"{s}_toe"]], cutoff_hz) for s in SIDES}
+        feet = {s: 0.5 * (v[mset[f"{s}_heel"]] + v[mset[f"{s}_toe"]]) for s, v in feet.items()}
+        horizontal = np.array([[1.0 if i == j else 0.0 for j in range(3)] for i in range(3) if i != up_index]).T
+        contacts = ev.assign_contacts(contacts, {p.name: p for p in rec.plates}, feet, rec.time_s,
+                                      horizontal=horizontal)
+        floors = sorted({c.floor_n for c in contacts if c.floor_n > ev.CONTACT_THRESHOLD_N})
+        if floors:
+            notes.append(f"plate data are zeroed below {floors[0]:.0f} N: the {ev.CONTACT_THRESHOLD_N:g} N "
+                         "threshold falls at the first and last loaded samples")
+    pre = _marker_kinematics(rec, mset, axes, cutoff_hz, hip_method, (), [])
+    kinematic = [e for s in SIDES for e in ev.kinematic_events(rec.time_s, pre.heel_fwd_m[s], pre.toe_fwd_m[s],
+                                                               pre.pelvis_fwd_m, s)]
+    if rec.events:
+        events = list(rec.events)
+    else:
+        events = ev.merge_events(ev.contact_events(contacts), kinematic)
+        if not contacts:
+            notes.append("no EVENT group and no force plates: gait events from the markers (Zeni et al. 2008)")
+    stride_s = _stride(events, side, stride, rec.source)
+    kin = _marker_kinematics(rec, mset, axes, cutoff_hz, hip_method, events, notes)
+    mass, m_from, height, h_from = _subject(rec.subject, mass_kg, height_m)
+    plates = {p.name: p for p in rec.plates}
+    if mass is None and contacts:
+        mass, m_from = _mass_from_plates(plates, contacts, events, axes, stride_s)
+    if mass is None:
+        raise UserError(f"{rec.source}: no body mass in the file and the plates do not cover a whole step of both "
+                        "feet; give --mass KG")
+    if height is None:
+        raise UserError(f"{rec.source}: no body height in the file; give --height M")
+    grf = None
+    if contacts:
+        tq = stride_s[0] + np.arange(0.0, 100.0 + 1e-9, STEP_PCT) / 100.0 * (stride_s[1] - stride_s[0])
+        origin = float(np.interp(stride_s[0], kin.time_s, kin.heel_fwd_m[side]))
+        grf = {s: _foot_grf(plates, contacts, events, s, tq, axes) + (origin,) for s in SIDES}
+        notes.append(f"cop_origin = the {side} heel marker's forward position at the stride's first heel strike "
+                     f"({origin:.4f} m along {axes.forward})")
+    if rec.stored_angles_deg:
+        notes.append("stored angle points (reported, not used; the table's angles are from the markers): "
+                     + ", ".join(rec.stored_angles_deg))
+    notes.append(f"angles: {ang.__doc__.split('Definitions')[0].strip()} hip centres by {hip_method}; "
+                 "knee/ankle centres at the epicondyles'/malleoli's mid-points; hip flexion = thigh - pelvis")
+    trial = _assemble(kin=kin, events=events, side=side, stride=stride_s, grf_by_side=grf, mass=mass,
+                      height=height, sources=[rec.source], notes=notes)
+    report = TrialReport(events=tuple(events), stride_s=stride_s,
+                         single_support_s=_single_support(events, side, stride_s), contacts=tuple(contacts),
+                         mass_from=f"{mass:.2f} kg, {m_from}", height_from=f"{height:.3f} m, {h_from}", axes=axes,
+                         marker_preset=f"{mset.preset} ({', '.join(f'{k}={v}' for k, v in mset.labels.items())})",
+                         notes=tuple(notes))
+    return trial, report
+
+
+def _single_support(events, side, stride_s):
+    other = _OTHER[side]
+    return (_first_between(events, other, "toe_off", *stride_s),
+            _first_between(events, other, "heel_strike", *stride_s))

@@ -1,0 +1,140 @@
+"""C3D trials through ezc3d: markers, force plates (force on the body, COP), the EVENT and SUBJECT groups, stored angle points."""
+from __future__ import annotations
+
+import os
+import re
+
+import numpy as np
+
+from gaitladder.errors import UserError
+from gaitladder.frozen import FrozenMap
+from gaitladder.reference.trial.recording import ForcePlate, LabEvent, LabRecording
+
+_LENGTH_M = {"mm": 0.001, "cm": 0.01, "m": 1.0}
+#: Stored joint-angle points reported (not used for the table): Plug-in Gait and the s2mLab names.
+STORED_ANGLE_LABELS = ("RHipAngles", "RKneeAngles", "RAnkleAngles", "LHipAngles", "LKneeAngles", "LAnkleAngles",
+                       "R_Hip", "R_Knee", "R_Ankle", "L_Hip", "L_Knee", "L_Ankle")
+_MASS_LABELS = ("weight", "mass", "bodymass", "body_mass")
+_HEIGHT_LABELS = ("height", "bodyheight", "body_height")
+
+
+def _value(group: dict, key: str):
+    entry = group.get(key)
+    return entry["value"] if isinstance(entry, dict) and "value" in entry else None
+
+
+def read_c3d_recording(path) -> LabRecording:
+    """Read a C3D trial into a :class:`LabRecording` (lab axes; m, N, s).
+
+    Marker time 0 is the first stored frame; plate samples (ANALOG:RATE) are on
+    the same clock. ezc3d's ``extract_forceplat_data`` gives each plate's force
+    positive up when loaded: the reaction on the foot, i.e. the force ON the
+    body. Points with a negative residual (C3D's "missing") are NaN.
+    """
+    try:
+        import ezc3d
+    except ImportError:
+        raise UserError("reading C3D needs the ezc3d package; pip install ezc3d (or export the trial to TRC)") from None
+    if not os.path.isfile(path):
+        raise UserError(f"cannot read trial file {path}: no such file; check the path")
+    try:
+        c = ezc3d.c3d(str(path), extract_forceplat_data=True)
+    except Exception as exc:  # ezc3d raises plain RuntimeError for bad files
+        raise UserError(f"{path}: not a readable C3D file ({exc}); check the file") from None
+    par = c["parameters"]
+    pt = par["POINT"]
+    labels = [str(s).strip() for s in _value(pt, "LABELS")]
+    rate = float(np.ravel(_value(pt, "RATE"))[0])
+    units = _value(pt, "UNITS") or ["mm"]
+    scale = _LENGTH_M.get(str(units[0]).strip().lower())
+    if scale is None:
+        raise UserError(f"{path}: POINT:UNITS is {units[0]!r}; expected mm, cm or m")
+    pts = np.asarray(c["data"]["points"][:3], dtype=float)
+    resid = c["data"].get("meta_points", {}).get("residuals")
+    if resid is not None:
+        pts = np.where(np.asarray(resid).reshape(1, *pts.shape[1:]) < 0, np.nan, pts)
+    n = pts.shape[2]
+    time = np.arange(n) / rate
+    angle_names = set(str(s) for s in (_value(pt, "ANGLES") or []))
+    markers, angles = {}, {}
+    for k, lab in enumerate(labels):
+        if lab in STORED_ANGLE_LABELS or lab in angle_names:
+            angles[lab] = pts[:, k, :].T.copy()
+        elif lab and lab not in (_value(pt, "SCALARS") or []):
+            markers[lab] = pts[:, k, :].T * scale
+    return LabRecording(source=str(path), time_s=time, markers_m=FrozenMap(markers),
+                        plates=_plates(c), events=_events(par, str(path)), subject=_subject(par),
+                        stored_angles_deg=FrozenMap(angles))
+
+
+def _plates(c) -> tuple:
+    plates = []
+    rate = float(np.ravel(_value(c["parameters"]["ANALOG"], "RATE"))[0]) if "ANALOG" in c["parameters"] else None
+    for i, p in enumerate(c["data"].get("platform", [])):
+        unit = _LENGTH_M.get(str(p.get("unit_position", "mm")).strip().lower(), 0.001)
+        force = np.asarray(p["force"], dtype=float).T
+        cop = np.asarray(p["center_of_pressure"], dtype=float).T * unit
+        loaded = force[:, 2] > 1.0
+        cop = np.where(loaded[:, None], cop, np.nan)
+        t = np.arange(force.shape[0]) / rate
+        plates.append(ForcePlate(name=f"plate {i + 1}", time_s=t, force_n=force, cop_m=cop,
+                                 corners_m=np.asarray(p["corners"], dtype=float).T * unit))
+    return tuple(plates)
+
+
+def _side_kind(label: str, context: str):
+    """(side, kind) of a C3D event from its context (Left/Right) and label (Foot Strike, RHS, LTO...)."""
+    lab, ctx = label.strip().lower(), context.strip().lower()
+    side = "right" if ctx.startswith("r") else "left" if ctx.startswith("l") else None
+    compact = re.sub(r"[^a-z]", "", lab)
+    if side is None and compact[:1] in "rl" and len(compact) > 1:
+        side, compact = ("right" if compact[0] == "r" else "left"), compact[1:]
+    if any(w in compact for w in ("strike", "contact")) or compact in ("hs", "fs", "ic"):
+        kind = "heel_strike"
+    elif "off" in compact or compact in ("to", "fo"):
+        kind = "toe_off"
+    else:
+        kind = None
+    return side, kind
+
+
+def _events(par, source: str) -> tuple:
+    ev = par.get("EVENT", {})
+    labels = _value(ev, "LABELS")
+    times = _value(ev, "TIMES")
+    if not labels or times is None:
+        return ()
+    times = np.asarray(times, dtype=float).reshape(2, -1)
+    contexts = _value(ev, "CONTEXTS") or [""] * len(labels)
+    out = []
+    for label, ctx, minutes, seconds in zip(labels, contexts, times[0], times[1]):
+        side, kind = _side_kind(str(label), str(ctx))
+        if side and kind:
+            out.append(LabEvent(side=side, kind=kind, time_s=float(60.0 * minutes + seconds),
+                                source=f"C3D EVENT {str(ctx).strip()} {str(label).strip()}".replace("  ", " ")))
+    return tuple(sorted(out, key=lambda e: e.time_s))
+
+
+def _subject(par) -> FrozenMap:
+    """Mass (kg) and height (m) from a SUBJECT (or SUBJECTS) group's LABELS/VALUES or named parameters."""
+    out = {}
+    for name in ("SUBJECT", "SUBJECTS", "PROCESSING"):
+        g = par.get(name, {})
+        labels, values = _value(g, "LABELS"), _value(g, "VALUES")
+        pairs = list(zip(labels, np.ravel(values))) if labels is not None and values is not None else []
+        pairs += [(k, np.ravel(_value(g, k))[0]) for k in g if _value(g, k) is not None
+                  and np.ravel(_value(g, k)).size == 1 and k not in ("USED", "LABELS", "VALUES")]
+        for label, value in pairs:
+            key = str(label).strip().lower()
+            try:
+                v = float(value)
+            except (TypeError, ValueError):
+                continue
+            if key in _MASS_LABELS and "mass_kg" not in out and v > 0:
+                out["mass_kg"] = v
+            if key in _HEIGHT_LABELS and "height_m" not in out and v > 0:
+                out["height_m"] = v / 1000.0 if v > 10 else v  # Plug-in Gait stores Height in mm
+        if out:
+            out["from"] = f"the C3D {name} group"
+            break
+    return FrozenMap(out)
