@@ -386,8 +386,10 @@ def build_trial(recording: LabRecording, *, side: str = "right", stride: int = 1
     if rec.stored_angles_deg:
         notes.append("stored angle points (reported, not used; the table's angles are from the markers): "
                      + ", ".join(rec.stored_angles_deg))
-    notes.append(f"angles: {ang.__doc__.split('Definitions')[0].strip()} hip centres by {hip_method}; "
-                 "knee/ankle centres at the epicondyles'/malleoli's mid-points; hip flexion = thigh - pelvis")
+    notes.append(f"angles (sagittal projections): thigh knee -> hip centre, shank ankle -> knee centre, pelvis "
+                 f"mid-PSIS -> mid-ASIS, foot heel -> toe minus its foot-flat angle, trunk mid-hip centres -> "
+                 f"thorax; hip flexion = thigh - pelvis; hip centres by {hip_method}, knee/ankle centres at the "
+                 "epicondyles'/malleoli's mid-points")
     trial = _assemble(kin=kin, events=events, side=side, stride=stride_s, grf_by_side=grf, mass=mass,
                       height=height, sources=[rec.source], notes=notes)
     report = TrialReport(events=tuple(events), stride_s=stride_s,
@@ -402,3 +404,100 @@ def _single_support(events, side, stride_s):
     other = _OTHER[side]
     return (_first_between(events, other, "toe_off", *stride_s),
             _first_between(events, other, "heel_strike", *stride_s))
+
+
+# --------------------------------------------------------------------------- OpenSim files
+
+OPENSIM_AXES = LabAxes(forward="+x", up="+y", source="OpenSim's ground frame (x forward, y up)")
+
+
+def build_trial_from_opensim(*, ik_path, id_path=None, grf_path=None, external_loads_path=None,
+                             side: str = "right", stride: int = 1, mass_kg: float | None = None,
+                             height_m: float | None = None) -> tuple[GaitTrial, TrialReport]:
+    """One stride from OpenSim files: IK coordinates (+ ID moments, GRF, ExternalLoads) in the gait-trial format.
+
+    Angles are the IK coordinates as written (no filtering): ``hip_flexion_r``, ``-knee_angle_r``,
+    ``ankle_angle_r`` (deg); the trunk is ``pelvis_tilt + lumbar_extension`` (both anticlockwise about
+    OpenSim's +z, the project's sign). Moments: ``-hip_flexion_r_moment``, ``knee_angle_r_moment``,
+    ``-ankle_angle_r_moment`` (N*m, to Winter's + extensor / plantarflexor) / mass. Forces go to feet by
+    the ExternalLoads XML when given, else by load timing vs kinematics (the loaded leg's hip extends).
+    Events: the GRF contacts at 20 N, and the IK leg reach (after Zeni et al. 2008) where no plate has one.
+    """
+    from gaitladder.reference.trial import opensim_files as osf
+    _check_side_stride(side, stride)
+    notes, sources = [], [str(ik_path)]
+    t, coords = osf.read_ik(ik_path)
+    joint = {s: {col[:-4]: sign * coords[osf.side_name(c, s)] for col, (c, sign) in osf.COORDINATES.items()}
+             for s in SIDES}
+    trunk = None
+    if "pelvis_tilt" in coords:
+        trunk = coords["pelvis_tilt"] + coords.get("lumbar_extension", 0.0)
+    reach = {}
+    for s in SIDES:
+        thigh = np.radians(coords.get("pelvis_tilt", 0.0) + joint[s]["hip_flexion"])
+        shank = thigh - np.radians(joint[s]["knee_flexion"])
+        reach[s] = np.sin(thigh) + np.sin(shank)  # ankle ahead of the hip, in leg lengths / 2
+    kinematic = [e for s in SIDES for e in ev.kinematic_events(t, reach[s], reach[s], np.zeros_like(t), s,
+                                                              how="IK leg reach (after Zeni et al. 2008)")]
+    plates, contacts = {}, []
+    if grf_path is not None:
+        sources.append(str(grf_path))
+        plates = {p.name: p for p in osf.read_grf(grf_path)}
+        contacts = [c for p in plates.values() for c in ev.plate_contacts(p, 1)]
+        if not contacts:
+            raise UserError(f"{grf_path}: no force ever exceeds {ev.CONTACT_THRESHOLD_N:g} N vertically; "
+                            "check the file's units and columns")
+        if external_loads_path is not None:
+            sources.append(str(external_loads_path))
+            contacts = _contacts_from_external_loads(contacts, osf.read_external_loads(external_loads_path),
+                                                     external_loads_path)
+        else:
+            contacts = ev.assign_contacts_by_kinematics(contacts, {s: joint[s]["hip_flexion"] for s in SIDES}, t)
+    events = ev.merge_events(ev.contact_events(contacts), kinematic)
+    stride_s = _stride(events, side, stride, ik_path)
+    moments = None
+    if id_path is not None:
+        sources.append(str(id_path))
+        tm, mom = osf.read_id(id_path)
+        _covers(tm, stride_s, id_path, "inverse-dynamics")
+        moments = {s: {col: (tm, sign * mom[osf.side_name(c, s)]) for col, (c, sign) in osf.MOMENTS.items()}
+                   for s in SIDES}
+    mass, m_from, height, h_from = _subject({}, mass_kg, height_m)
+    if mass is None and contacts:
+        mass, m_from = _mass_from_plates(plates, contacts, events, OPENSIM_AXES, stride_s)
+    if mass is None:
+        raise UserError(f"{ik_path}: OpenSim files do not state the body mass; give --mass KG")
+    if height is None:
+        raise UserError(f"{ik_path}: OpenSim files do not state the body height; give --height M")
+    grf = None
+    if plates:
+        p0 = next(iter(plates.values()))
+        _covers(p0.time_s, stride_s, grf_path, "ground-reaction")
+        tq = stride_s[0] + np.arange(0.0, 100.0 + 1e-9, STEP_PCT) / 100.0 * (stride_s[1] - stride_s[0])
+        grf = {s: _foot_grf(plates, contacts, events, s, tq, OPENSIM_AXES) + (0.0,) for s in SIDES}
+        notes.append("cop_origin = OpenSim's ground origin (x = 0 m)")
+    kin = _Kinematics(time_s=t, joint_deg=joint, trunk_deg=trunk, pelvis_fwd_m=coords.get("pelvis_tx"),
+                      heel_fwd_m={}, toe_fwd_m={})
+    trial = _assemble(kin=kin, events=events, side=side, stride=stride_s, grf_by_side=grf, mass=mass,
+                      height=height, sources=sources, notes=notes, moments_by_side=moments)
+    report = TrialReport(events=tuple(events), stride_s=stride_s,
+                         single_support_s=_single_support(events, side, stride_s), contacts=tuple(contacts),
+                         mass_from=f"{mass:.2f} kg, {m_from}", height_from=f"{height:.3f} m, {h_from}",
+                         axes=OPENSIM_AXES, marker_preset="none (OpenSim IK coordinates)", notes=tuple(notes))
+    return trial, report
+
+
+def _covers(time_s, stride_s, path, what):
+    if time_s[0] > stride_s[0] + 1e-6 or time_s[-1] < stride_s[1] - 1e-6:
+        raise UserError(f"{path}: the {what} file covers {time_s[0]:.3f}-{time_s[-1]:.3f} s, not the stride "
+                        f"{stride_s[0]:.3f}-{stride_s[1]:.3f} s; give a file that covers the whole stride")
+
+
+def _contacts_from_external_loads(contacts, mapping, path):
+    out = []
+    for c in contacts:
+        if c.plate not in mapping:
+            raise UserError(f"{path}: no ExternalForce has force_identifier {c.plate}; "
+                            f"add one (identifiers in the file: {', '.join(mapping)})")
+        out.append(ev.with_side(c, mapping[c.plate], f"{path} applies {c.plate} to the {mapping[c.plate]} foot"))
+    return out

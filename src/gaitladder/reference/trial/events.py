@@ -99,10 +99,10 @@ def assign_contacts(contacts, plates, feet_m, time_s, *, horizontal):
             dist[side] = float(np.nanmedian(np.linalg.norm(at - cop, axis=1))) if tt.size else np.inf
         side = min(dist, key=dist.get)
         if dist[side] > 0.25:
-            out.append(_with(c, None, f"no foot within 0.25 m of its COP (nearest {side}, {dist[side]:.2f} m)"))
+            out.append(with_side(c, None, f"no foot within 0.25 m of its COP (nearest {side}, {dist[side]:.2f} m)"))
         else:
             others = ", ".join(f"{s} {d:.2f} m" for s, d in dist.items())
-            out.append(_with(c, side, f"the {side} foot's markers over its COP (median distance {others})"))
+            out.append(with_side(c, side, f"the {side} foot's markers over its COP (median distance {others})"))
     return out
 
 
@@ -119,12 +119,13 @@ def assign_contacts_by_kinematics(contacts, hip_flexion_deg, time_s):
             a, b = np.interp([c.on_s, c.off_s], time_s, hip)
             rate[side] = (b - a) / max(c.off_s - c.on_s, 1e-9)
         side = min(rate, key=rate.get)
-        out.append(_with(c, side, "the leg whose hip extends while it is loaded ("
+        out.append(with_side(c, side, "the leg whose hip extends while it is loaded ("
                      + ", ".join(f"{s} {r:+.0f} deg/s" for s, r in rate.items()) + ")"))
     return out
 
 
-def _with(c, side, how):
+def with_side(c, side, how):
+    """A copy of contact ``c`` given to ``side`` for the reason ``how``."""
     return PlateContact(plate=c.plate, on_s=c.on_s, off_s=c.off_s, on_inside=c.on_inside, off_inside=c.off_inside,
                         side=side, how=how, floor_n=c.floor_n)
 

@@ -1,0 +1,89 @@
+"""The ``gaitladder trial`` command: one stride of a real lab trial (C3D, TRC or OpenSim files) into a gait-trial CSV."""
+from __future__ import annotations
+
+import os
+
+from gaitladder.cli.main import EXIT_OK, Ui, _finite_float, _int_at_least, add_out_argument, subcommand
+from gaitladder.errors import UserError
+
+
+def _trial_arguments(p):
+    p.add_argument("file", nargs="?", metavar="FILE.c3d|FILE.trc", help="the trial: C3D or TRC markers")
+    p.add_argument("--ik", metavar="FILE.mot", help="OpenSim IK coordinates instead of a marker file")
+    p.add_argument("--id", metavar="FILE.sto", help="OpenSim inverse-dynamics moments (with --ik)")
+    p.add_argument("--grf", metavar="FILE.mot", help="OpenSim ground reactions (with --ik)")
+    p.add_argument("--external-loads", metavar="FILE.xml", help="OpenSim ExternalLoads: which force acts on which "
+                                                                 "foot (default: by load timing vs kinematics)")
+    p.add_argument("--side", choices=("right", "left"), default="right", help="leg of the stride (default right)")
+    p.add_argument("--stride", type=_int_at_least("stride", 1), default=1, metavar="N",
+                   help="which stride of that leg, from 1 (default 1)")
+    p.add_argument("--mass", type=_finite_float("body mass", "kg"), metavar="KG",
+                   help="body mass, kg (default: the file's SUBJECT group, else the plates)")
+    p.add_argument("--height", type=_finite_float("body height", "m"), metavar="M",
+                   help="body height, m (default: the file's SUBJECT group)")
+    p.add_argument("--marker-map", metavar="FILE.json", help='role -> label, e.g. {"right_heel": "RHL"}')
+    p.add_argument("--forward-axis", metavar="AXIS", help="lab axis of the walking direction, e.g. -x (default: "
+                                                          "detected)")
+    p.add_argument("--up-axis", metavar="AXIS", help="lab axis pointing up, e.g. +z (default: detected)")
+    p.add_argument("--cutoff", type=_finite_float("filter cut-off", "Hz"), default=6.0, metavar="HZ",
+                   help="marker low-pass cut-off, Hz (default 6, Winter)")
+    p.add_argument("--ignore-events", action="store_true", help="do not use the file's EVENT group")
+    p.add_argument("--ignore-plates", action="store_true", help="do not use the file's force plates")
+    p.add_argument("--plot", metavar="FILE.png", help="also plot the stride's angles and GRF")
+    add_out_argument(p, kind="file", help="the gait-trial CSV to write")
+
+
+def _check_inputs(args):
+    if (args.file is None) == (args.ik is None):
+        raise UserError("give either a trial FILE (.c3d or .trc) or --ik FILE.mot; see 'gaitladder trial --help'")
+    if args.file is not None and (args.id or args.grf or args.external_loads):
+        raise UserError("--id, --grf and --external-loads go with --ik; drop them or give --ik FILE.mot")
+    if args.external_loads and not args.grf:
+        raise UserError("--external-loads names the forces of a --grf file; give --grf FILE.mot too")
+    if args.file is not None and os.path.splitext(args.file)[1].lower() not in (".c3d", ".trc"):
+        raise UserError(f"{args.file}: unknown trial type; give a .c3d or .trc file, or --ik FILE.mot")
+    if not args.cutoff > 0:
+        raise UserError(f"filter cut-off must be > 0 Hz, got {args.cutoff:g}; e.g. --cutoff 6")
+
+
+def _build(args):
+    from gaitladder.reference.trial.build import build_trial, build_trial_from_opensim
+    if args.ik:
+        return build_trial_from_opensim(ik_path=args.ik, id_path=args.id, grf_path=args.grf,
+                                        external_loads_path=args.external_loads, side=args.side,
+                                        stride=args.stride, mass_kg=args.mass, height_m=args.height)
+    from gaitladder.reference.trial.marker_sets import read_marker_map
+    if args.file.lower().endswith(".c3d"):
+        from gaitladder.reference.trial.c3d import read_c3d_recording
+        recording = read_c3d_recording(args.file)
+    else:
+        from gaitladder.reference.trial.trc import read_trc_recording
+        recording = read_trc_recording(args.file)
+    marker_map = read_marker_map(args.marker_map) if args.marker_map else None
+    return build_trial(recording, side=args.side, stride=args.stride, mass_kg=args.mass, height_m=args.height,
+                       marker_map=marker_map, forward_axis=args.forward_axis, up_axis=args.up_axis,
+                       cutoff_hz=args.cutoff, ignore_events=args.ignore_events, ignore_plates=args.ignore_plates)
+
+
+@subcommand("trial", help="Read one stride of a real lab trial (C3D, TRC or OpenSim IK/ID/GRF files) into a "
+                          "gait-trial CSV.", arguments=_trial_arguments)
+def run_trial(args, ui: Ui) -> int:
+    from gaitladder.reference.trial.format import write_trial_csv
+    from gaitladder.storage.files import check_output_file
+
+    _check_inputs(args)
+    out = check_output_file(args.out)
+    plot = check_output_file(args.plot) if args.plot else None
+    for given in (args.file, args.ik, args.id, args.grf):
+        if given and out.exists() and os.path.exists(given) and os.path.samefile(given, out):
+            raise UserError(f"--out {out} is an input file; give another output name")
+    trial, report = _build(args)
+    for line in report.lines():
+        ui.print(line)
+    if plot is not None:
+        from gaitladder.reference.trial.plot import plot_trial
+        plot_trial(trial, plot)
+    write_trial_csv(trial, out)
+    ui.note(f"wrote {out} ({trial.percent_stride.size} rows; {trial.side} stride of {trial.stride_time_s:.3f} s, "
+            f"{trial.mass_kg:.1f} kg, {trial.height_m:.3f} m)")
+    return EXIT_OK
