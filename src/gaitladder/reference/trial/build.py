@@ -420,7 +420,7 @@ def build_trial_from_opensim(*, ik_path, id_path=None, grf_path=None, external_l
     ``ankle_angle_r`` (deg); the trunk is ``pelvis_tilt + lumbar_extension`` (both anticlockwise about
     OpenSim's +z, the project's sign). Moments: ``-hip_flexion_r_moment``, ``knee_angle_r_moment``,
     ``-ankle_angle_r_moment`` (N*m, to Winter's + extensor / plantarflexor) / mass. Forces go to feet by
-    the ExternalLoads XML when given, else by load timing vs kinematics (the loaded leg's hip extends).
+    the ExternalLoads XML when given, else by load timing vs kinematics (the loaded foot moves backward relative to the pelvis).
     Events: the GRF contacts at 20 N, and the IK leg reach (after Zeni et al. 2008) where no plate has one.
     """
     from gaitladder.reference.trial import opensim_files as osf
@@ -452,7 +452,7 @@ def build_trial_from_opensim(*, ik_path, id_path=None, grf_path=None, external_l
             contacts = _contacts_from_external_loads(contacts, osf.read_external_loads(external_loads_path),
                                                      external_loads_path)
         else:
-            contacts = ev.assign_contacts_by_kinematics(contacts, {s: joint[s]["hip_flexion"] for s in SIDES}, t)
+            contacts = ev.assign_contacts_by_kinematics(contacts, reach, t)
     events = ev.merge_events(ev.contact_events(contacts), kinematic)
     stride_s = _stride(events, side, stride, ik_path)
     moments = None

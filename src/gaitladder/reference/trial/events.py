@@ -106,22 +106,34 @@ def assign_contacts(contacts, plates, feet_m, time_s, *, horizontal):
     return out
 
 
-def assign_contacts_by_kinematics(contacts, hip_flexion_deg, time_s):
-    """Give each contact the leg whose hip extends during it (the stance hip extends; the swing hip flexes).
+def assign_contacts_by_kinematics(contacts, reach, time_s):
+    """Give each contact the leg whose foot moves backward relative to the pelvis while it is loaded.
 
-    ``hip_flexion_deg``: dict of side to ndarray (N,), deg, on ``time_s``. Used when no markers
-    locate the feet (OpenSim IK coordinates).
+    A stance foot travels backward relative to the pelvis from heel strike to toe-off (that is
+    why Zeni et al.'s extrema mark the events); a swing foot travels forward. ``reach``: dict of
+    side to ndarray (N,), the ankle's forward distance ahead of the hip (any unit), on ``time_s``.
+    Used when no markers locate the feet (OpenSim IK coordinates).
+    In double support both feet move backward, so the longest contacts are decided first and a
+    contact that overlaps one already decided (on another plate) goes to the other foot.
     """
-    out = []
-    for c in contacts:
+    done = {}
+    for i in sorted(range(len(contacts)), key=lambda k: contacts[k].on_s - contacts[k].off_s):
+        c = contacts[i]
         rate = {}
-        for side, hip in hip_flexion_deg.items():
-            a, b = np.interp([c.on_s, c.off_s], time_s, hip)
+        for side, r in reach.items():
+            a, b = np.interp([c.on_s, c.off_s], time_s, r)
             rate[side] = (b - a) / max(c.off_s - c.on_s, 1e-9)
-        side = min(rate, key=rate.get)
-        out.append(with_side(c, side, "the leg whose hip extends while it is loaded ("
-                     + ", ".join(f"{s} {r:+.0f} deg/s" for s, r in rate.items()) + ")"))
-    return out
+        rates = ", ".join(f"{s} {r:+.2f}/s" for s, r in rate.items())
+        partner = next((done[j] for j in done if contacts[j].plate != c.plate
+                        and contacts[j].on_s < c.off_s and c.on_s < contacts[j].off_s), None)
+        if partner is not None:
+            side = "left" if partner.side == "right" else "right"
+            how = f"overlaps the {partner.side} foot's contact on {partner.plate} ({rates})"
+        else:
+            side = min(rate, key=rate.get)
+            how = f"the leg whose foot moves backward relative to the pelvis while it is loaded ({rates})"
+        done[i] = with_side(c, side, how)
+    return [done[i] for i in range(len(contacts))]
 
 
 def with_side(c, side, how):
