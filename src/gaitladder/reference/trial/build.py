@@ -9,11 +9,11 @@ from scipy.interpolate import CubicSpline
 from gaitladder.conventions import GRAVITY_MPS2
 from gaitladder.errors import UserError
 from gaitladder.frozen import FrozenMap
-from gaitladder.reference.markers import MarkerError, butterworth_zero_lag
 from gaitladder.reference.trial import angles as ang
 from gaitladder.reference.trial import events as ev
 from gaitladder.reference.trial.axes import LabAxes, detect_axes
 from gaitladder.reference.trial.format import GaitTrial
+from gaitladder.reference.trial.lowpass import zero_lag_lowpass
 from gaitladder.reference.trial.joint_centres import hip_joint_centres, mid_point
 from gaitladder.reference.trial.marker_sets import choose_marker_set
 from gaitladder.reference.trial.recording import SIDES, LabRecording
@@ -98,11 +98,8 @@ def _fill_gaps(recording, labels, notes):
 
 
 def _filtered(recording, labels, cutoff_hz):
-    try:
-        return {lab: butterworth_zero_lag(recording.markers_m[lab], rate_hz=recording.rate_hz, cutoff_hz=cutoff_hz)
-                for lab in labels}
-    except MarkerError as exc:
-        raise UserError(str(exc) if "; " in str(exc) else f"{exc}; check --cutoff and the record") from None
+    return {lab: zero_lag_lowpass(recording.markers_m[lab], rate_hz=recording.rate_hz, cutoff_hz=cutoff_hz)
+            for lab in labels}
 
 
 # --------------------------------------------------------------------------- kinematics of a marker trial

@@ -10,7 +10,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import argrelextrema
 
 from gaitladder.reference.trial.recording import LabEvent
 
@@ -162,12 +161,22 @@ def kinematic_events(time_s, heel_fwd, toe_fwd, pelvis_fwd, side, *, how="marker
     Sub-frame times by a parabola through the extremum and its neighbours.
     """
     out = []
-    for kind, signal, comparator in (("heel_strike", heel_fwd - pelvis_fwd, np.greater),
-                                     ("toe_off", toe_fwd - pelvis_fwd, np.less)):
+    for kind, signal in (("heel_strike", heel_fwd - pelvis_fwd), ("toe_off", pelvis_fwd - toe_fwd)):
         order = max(3, int(round(0.15 / np.median(np.diff(time_s)))))
-        for i in argrelextrema(signal, comparator, order=order)[0]:
+        for i in _strict_maxima(signal, order):
             if 3 <= i < len(signal) - 3:
                 out.append(LabEvent(side, kind, _parabola_time(time_s, signal, i), how))
+    return out
+
+
+def _strict_maxima(v, order):
+    """Indices i where v[i] exceeds every other sample within ``order`` on each side (scipy's argrelextrema)."""
+    out = []
+    for i in range(len(v)):
+        lo, hi = max(0, i - order), min(len(v), i + order + 1)
+        window = np.delete(v[lo:hi], i - lo)
+        if window.size and np.all(v[i] > window):
+            out.append(i)
     return out
 
 
