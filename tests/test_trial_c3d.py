@@ -65,14 +65,14 @@ def test_each_plate_goes_to_the_foot_the_event_group_says_is_down(name):
 @pytest.mark.parametrize("name", BOTH)
 def test_cop_stays_inside_the_foot_during_stance(name):
     """The COP (forward) lies between the heel and toe markers (+/- 3 cm) wherever the foot bears > 100 N."""
-    from gaitladder.reference.trial.build import _filtered
+    from gaitladder.reference.trial.build import filtered_markers
     trial, report = built(name)
     rec = recording(name)
     axes = report.axes
     for c in report.contacts:
         side = c.side
         prefix = "R_" if side == "right" else "L_"
-        m = _filtered(rec, [prefix + "FCC", prefix + "FM2"], 6.0)
+        m = filtered_markers(rec, [prefix + "FCC", prefix + "FM2"], 6.0)
         plate = next(p for p in rec.plates if p.name == c.plate)
         loaded = plate.force_n[:, 2] > 100.0
         t = plate.time_s[loaded]

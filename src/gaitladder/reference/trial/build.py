@@ -97,9 +97,12 @@ def _fill_gaps(recording, labels, notes):
     return recording.with_markers(out)
 
 
-def _filtered(recording, labels, cutoff_hz):
-    return {lab: zero_lag_lowpass(recording.markers_m[lab], rate_hz=recording.rate_hz, cutoff_hz=cutoff_hz)
-            for lab in labels}
+def filtered_markers(recording, labels, cutoff_hz):
+    """The markers ``labels`` (dict label -> (N, 3) m) through the zero-lag low-pass at ``cutoff_hz`` (Hz), at once."""
+    labels = list(labels)
+    stacked = np.concatenate([recording.markers_m[lab] for lab in labels], axis=1)
+    out = zero_lag_lowpass(stacked, rate_hz=recording.rate_hz, cutoff_hz=cutoff_hz)
+    return {lab: out[:, 3 * k:3 * k + 3] for k, lab in enumerate(labels)}
 
 
 # --------------------------------------------------------------------------- kinematics of a marker trial
@@ -116,9 +119,8 @@ class _Kinematics:
     toe_fwd_m: dict
 
 
-def _marker_kinematics(recording, mset, axes, cutoff_hz, hip_method, events_for_neutral, notes):
-    labels = sorted(set(mset.labels.values()))
-    m = _filtered(recording, labels, cutoff_hz)
+def _marker_kinematics(recording, m, mset, axes, hip_method, events_for_neutral, notes):
+    """Per-frame angles and foot positions from the filtered markers ``m`` (label -> (N, 3) m)."""
     sag = {k: axes.sagittal(v) for k, v in m.items()}
     psis = [m[mset[f"{s}_psis"]] for s in SIDES if mset.get(f"{s}_psis")]
     mid_psis = np.mean(psis, axis=0) if len(psis) else m[mset["sacrum"]]
@@ -337,6 +339,7 @@ def build_trial(recording: LabRecording, *, side: str = "right", stride: int = 1
     foot_labels = [mset[f"{s}_{r}"] for s in SIDES for r in ("heel", "toe")]
     axes = detect_axes(rec, pelvis_labels, foot_labels, forward=forward_axis, up=up_axis)
     up_index = "xyz".index(axes.up[1])
+    filt = filtered_markers(rec, sorted(set(mset.labels.values())), cutoff_hz)
     # Events: the file's own, else plates + kinematics.
     contacts = []
     if rec.plates:
@@ -344,8 +347,7 @@ def build_trial(recording: LabRecording, *, side: str = "right", stride: int = 1
         if not contacts:
             raise UserError(f"{rec.source}: the force plates never load above {ev.CONTACT_THRESHOLD_N:g} N; check "
                             "the plate channels and zeroing in the lab software")
-        feet = {s: _filtered(rec, [mset[f"{s}_heel"], mset[f"{s}_toe"]], cutoff_hz) for s in SIDES}
-        feet = {s: 0.5 * (v[mset[f"{s}_heel"]] + v[mset[f"{s}_toe"]]) for s, v in feet.items()}
+        feet = {s: 0.5 * (filt[mset[f"{s}_heel"]] + filt[mset[f"{s}_toe"]]) for s in SIDES}
         horizontal = np.array([[1.0 if i == j else 0.0 for j in range(3)] for i in range(3) if i != up_index]).T
         contacts = ev.assign_contacts(contacts, {p.name: p for p in rec.plates}, feet, rec.time_s,
                                       horizontal=horizontal)
@@ -353,7 +355,7 @@ def build_trial(recording: LabRecording, *, side: str = "right", stride: int = 1
         if floors:
             notes.append(f"plate data are zeroed below {floors[0]:.0f} N: the {ev.CONTACT_THRESHOLD_N:g} N "
                          "threshold falls at the first and last loaded samples")
-    pre = _marker_kinematics(rec, mset, axes, cutoff_hz, hip_method, (), [])
+    pre = _marker_kinematics(rec, filt, mset, axes, hip_method, (), [])
     kinematic = [e for s in SIDES for e in ev.kinematic_events(rec.time_s, pre.heel_fwd_m[s], pre.toe_fwd_m[s],
                                                                pre.pelvis_fwd_m, s)]
     if rec.events:
@@ -363,7 +365,7 @@ def build_trial(recording: LabRecording, *, side: str = "right", stride: int = 1
         if not contacts:
             notes.append("no EVENT group and no force plates: gait events from the markers (Zeni et al. 2008)")
     stride_s = _stride(events, side, stride, rec.source)
-    kin = _marker_kinematics(rec, mset, axes, cutoff_hz, hip_method, events, notes)
+    kin = _marker_kinematics(rec, filt, mset, axes, hip_method, events, notes)
     mass, m_from, height, h_from = _subject(rec.subject, mass_kg, height_m)
     plates = {p.name: p for p in rec.plates}
     if mass is None and contacts:
