@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 from pathlib import Path
 import statistics
 import subprocess
@@ -36,13 +37,18 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         for name, extra in CASES.items():
             argv = [sys.executable, "-c", RUNNER, "trial", str(TRIALS / name), *extra, "--out", str(Path(tmp) / "t.csv")]
-            times = []
+            times, cpu = [], []
             for _ in range(args.repeats):
+                before = resource.getrusage(resource.RUSAGE_CHILDREN)
                 t0 = time.perf_counter()
                 subprocess.run(argv, env=env, check=True, capture_output=True)
                 times.append(time.perf_counter() - t0)
-            print(f"gaitladder trial {name}: median {statistics.median(times):.2f} s "
-                  f"(min {min(times):.2f}, max {max(times):.2f}, {args.repeats} runs; target <= 2 s)")
+                after = resource.getrusage(resource.RUSAGE_CHILDREN)
+                cpu.append(after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime)
+            # CPU time beside wall time: on a shared machine the wall time includes waiting for a CPU.
+            print(f"gaitladder trial {name}: median {statistics.median(times):.2f} s wall "
+                  f"(min {min(times):.2f}, max {max(times):.2f}), median {statistics.median(cpu):.2f} s CPU, "
+                  f"{args.repeats} runs; target <= 2 s")
     return 0
 
 

@@ -385,6 +385,9 @@ def build_trial(recording: LabRecording, *, side: str = "right", stride: int = 1
     if rec.stored_angles_deg:
         notes.append("stored angle points (reported, not used; the table's angles are from the markers): "
                      + ", ".join(rec.stored_angles_deg))
+    if rec.stored_moments:
+        notes.append("stored moment points (reported, not used: their sign conventions vary by lab): "
+                     + ", ".join(rec.stored_moments))
     notes.append(f"angles (sagittal projections): thigh knee -> hip centre, shank ankle -> knee centre, pelvis "
                  f"mid-PSIS -> mid-ASIS, foot heel -> toe minus its foot-flat angle, trunk mid-hip centres -> "
                  f"thorax; hip flexion = thigh - pelvis; hip centres by {hip_method}, knee/ankle centres at the "

@@ -56,15 +56,19 @@ def read_c3d_recording(path) -> LabRecording:
     n = pts.shape[2]
     time = np.arange(n) / rate
     angle_names = set(str(s) for s in (_value(pt, "ANGLES") or []))
-    markers, angles = {}, {}
+    # Modelled outputs stored as points (Plug-in Gait's MOMENTS, FORCES, POWERS, SCALARS): not markers.
+    derived = {str(s) for key in ("MOMENTS", "FORCES", "POWERS", "SCALARS") for s in (_value(pt, key) or [])}
+    markers, angles, moments = {}, {}, {}
     for k, lab in enumerate(labels):
         if lab in STORED_ANGLE_LABELS or lab in angle_names:
             angles[lab] = pts[:, k, :].T.copy()
-        elif lab and lab not in (_value(pt, "SCALARS") or []):
+        elif lab in {str(s) for s in (_value(pt, "MOMENTS") or [])}:
+            moments[lab] = pts[:, k, :].T.copy()
+        elif lab and lab not in derived:
             markers[lab] = pts[:, k, :].T * scale
     return LabRecording(source=str(path), time_s=time, markers_m=FrozenMap(markers),
                         plates=_plates(c), events=_events(par, str(path)), subject=_subject(par),
-                        stored_angles_deg=FrozenMap(angles))
+                        stored_angles_deg=FrozenMap(angles), stored_moments=FrozenMap(moments))
 
 
 def _plates(c) -> tuple:

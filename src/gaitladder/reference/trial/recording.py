@@ -65,6 +65,9 @@ class LabRecording:
         ``mass_kg`` and/or ``height_m`` when the file states them.
     stored_angles_deg : FrozenMap of str to ndarray, shape (N, 3)
         Joint angles the file stores as points (``R_Hip``, ``RHipAngles``...), deg, as stored.
+    stored_moments : FrozenMap of str to ndarray, shape (N, 3)
+        Joint moments the file stores as points (POINT:MOMENTS, e.g. ``RHipMoment``), as stored
+        (unit POINT:MOMENT_UNITS); reported, not used (their sign conventions vary by lab).
     up_hint : str or None
         The lab's up axis when the format fixes it (OpenSim: ``+y``).
     """
@@ -76,6 +79,7 @@ class LabRecording:
     events: tuple = ()
     subject: FrozenMap = field(default_factory=FrozenMap)
     stored_angles_deg: FrozenMap = field(default_factory=FrozenMap)
+    stored_moments: FrozenMap = field(default_factory=FrozenMap)
     up_hint: str | None = None
 
     @property
