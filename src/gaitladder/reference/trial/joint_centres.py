@@ -65,7 +65,9 @@ def mid_point(lateral, medial=None):
     """Knee or ankle centre, (N, 3): the epicondyles' or malleoli's mid-point, or the lateral marker alone.
 
     With only the lateral marker the centre is off by half the joint's width
-    medially, which leaves a sagittal projection unchanged.
+    laterally: the sagittal projection is unchanged while the joint axis is
+    perpendicular to the sagittal plane and moves by up to a few degrees of
+    segment angle when it turns (measured on the s2mLab trial: up to 3.5 deg).
     """
     return lateral if medial is None else 0.5 * (lateral + medial)
 
