@@ -138,3 +138,16 @@ def test_walking_direction_and_up_detected_for_both_labs():
     # walking speed positive along the detected direction: slow (C1) for Schreiber & Moissenet
     assert 0.2 < built(SCHREIBER.name)[0].speed_mps < 0.6
     assert 1.0 < built(S2MLAB.name)[0].speed_mps < 1.8
+
+
+def test_an_event_group_without_toe_offs_is_completed_from_the_plates():
+    from dataclasses import replace
+    from gaitladder.reference.trial.build import build_trial
+    rec = recording(S2MLAB.name)
+    strikes_only = replace(rec, events=tuple(e for e in rec.events if e.kind == "heel_strike"))
+    trial, report = build_trial(strikes_only, height_m=1.75)
+    full, _ = built(S2MLAB.name)
+    assert any("has no" in n and "toe off" in n for n in report.notes)
+    assert report.stride_s == built(S2MLAB.name)[1].stride_s
+    print("toe-off %:", trial.toe_off_pct, "with the file's:", full.toe_off_pct)
+    assert trial.toe_off_pct == pytest.approx(full.toe_off_pct, abs=100 * 2.5 / 200 / trial.stride_time_s)

@@ -360,6 +360,13 @@ def build_trial(recording: LabRecording, *, side: str = "right", stride: int = 1
                                                                pre.pelvis_fwd_m, s)]
     if rec.events:
         events = list(rec.events)
+        have = {(e.side, e.kind) for e in events}
+        missing = [e for e in ev.merge_events(ev.contact_events(contacts), kinematic) if (e.side, e.kind) not in have]
+        if missing:  # e.g. a lab that marks heel strikes only: the toe-offs come from the plates/markers
+            events = sorted(events + missing, key=lambda e: e.time_s)
+            notes.append("the EVENT group has no " + ", ".join(sorted({f"{e.side} {e.kind.replace('_', ' ')}"
+                                                                       for e in missing}))
+                         + ": taken from the plates/markers")
     else:
         events = ev.merge_events(ev.contact_events(contacts), kinematic)
         if not contacts:
