@@ -141,3 +141,12 @@ def test_numpy_lowpass_is_the_markers_filter():
                             - butterworth_zero_lag(x, rate_hz=rate, cutoff_hz=fc)))
         print(rate, fc, err)
         assert err < 1e-9
+
+
+def test_markers_missing_at_the_record_ends_are_trimmed_not_refused(tmp_path, capsys):
+    rec = recording(S2MLAB.name)
+    trc = _trc(tmp_path, gap=("R_FM2", 0.0, 0.04))  # the toe marker enters the view late
+    out = tmp_path / "t.csv"
+    code, stdout, _ = _run(["trial", str(trc), "--mass", "70", "--height", "1.75", "--out", str(out)], capsys)
+    assert code == 0 and "markers trimmed to 0.045-" in stdout
+    assert rec.time_s[-1] > 1.4

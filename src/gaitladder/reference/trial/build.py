@@ -1,7 +1,7 @@
 """Build one GaitTrial from a lab recording (C3D/TRC) or OpenSim files, with a TrialReport of what was found and where from."""
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.interpolate import CubicSpline
@@ -74,7 +74,22 @@ class TrialReport:
 # --------------------------------------------------------------------------- markers
 
 def _fill_gaps(recording, labels, notes):
-    """Needed markers with gaps <= MAX_GAP_S filled by cubic spline; UserError for a longer gap."""
+    """Needed markers with gaps <= MAX_GAP_S filled by cubic spline; UserError for a longer gap.
+
+    A gap's length is the time between the valid samples either side of it (s). The record is
+    first trimmed to the frames where every needed marker is seen (its ends are not gaps).
+    """
+    seen = np.all([np.all(np.isfinite(recording.markers_m[lab]), axis=1) for lab in labels], axis=0)
+    if not seen.any():
+        raise UserError(f"{recording.source}: no frame shows every needed marker ({', '.join(labels)}); "
+                        "check the labels or give --marker-map")
+    first, last = int(np.argmax(seen)), len(seen) - 1 - int(np.argmax(seen[::-1]))
+    if first > 0 or last < len(seen) - 1:
+        # Markers leave the cameras' view at a walkway's ends: keep the span where all are seen.
+        notes.append(f"markers trimmed to {recording.time_s[first]:.3f}-{recording.time_s[last]:.3f} s, where every "
+                     "needed marker is seen")
+        recording = replace(recording, time_s=recording.time_s[first:last + 1],
+                            markers_m=FrozenMap({k: v[first:last + 1] for k, v in recording.markers_m.items()}))
     t = recording.time_s
     out = dict(recording.markers_m)
     filled = []
@@ -85,10 +100,10 @@ def _fill_gaps(recording, labels, notes):
             continue
         for s, e in ev.runs(bad):
             length = (min(e + 1, len(t) - 1) - max(s - 1, 0)) / recording.rate_hz
-            if length > MAX_GAP_S or s == 0 or e == len(t) - 1:
+            if length > MAX_GAP_S:
                 raise UserError(f"marker {lab} is missing for {length:.2f} s from t = {t[s]:.2f} s (longer than "
-                                f"{MAX_GAP_S:g} s, or at the record's edge); fill the gap in the lab software or "
-                                "map another marker to its role with --marker-map")
+                                f"{MAX_GAP_S:g} s); fill the gap in the lab software or map another marker to its "
+                                "role with --marker-map")
         good = ~bad
         out[lab] = np.where(bad[:, None], CubicSpline(t[good], xyz[good], axis=0)(t), xyz)
         filled.append(f"{lab} ({np.count_nonzero(bad)} frames)")
