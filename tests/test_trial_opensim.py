@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import importlib.util
+import os
 import subprocess
 import sys
 import textwrap
@@ -158,3 +159,23 @@ def test_opensim_reads_the_files_we_write(tmp_path):
         print(line)
         assert int(rows) == data.shape[0] and label == labels[1]
         assert float(value) == data[10, 1]
+
+
+def test_our_reader_reads_the_projects_own_opensim_exports(tmp_path, paper_simulation, model_of):
+    """products/exports.py's .mot/.sto (Model 3 under Winter's moments) read back to the exporter's numbers."""
+    from gaitladder.products.exports import export_opensim, opensim_coordinates_table, opensim_moments_grf_table
+    from gaitladder.reference.trial.opensim_files import read_grf, read_storage
+    model = model_of(3)
+    result = paper_simulation(3, None, "winter")
+    files = export_opensim(model, result, tmp_path)
+    mot = next(p for n, p in files.items() if n.endswith(".mot"))
+    sto = next(p for n, p in files.items() if n.endswith(".sto"))
+    for path, table in ((mot, opensim_coordinates_table(model, result)), (sto, opensim_moments_grf_table(model, result))):
+        header, labels, data = read_storage(path)
+        assert labels == list(table)
+        worst = max(float(np.max(np.abs(data[:, k] - np.asarray(table[lab], dtype=float))))
+                    for k, lab in enumerate(labels))
+        print(os.path.basename(path), "max |read - written|", worst)
+        assert worst == 0.0  # the exporter writes repr-exact floats
+    (plate,) = read_grf(sto)
+    assert np.allclose(plate.force_n[:, :2], result.grf_n, atol=1e-6)
