@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from scipy.interpolate import CubicSpline
 
-from _trial_data import S2MLAB, SCHREIBER, built, recording
+from test_trial_helpers import S2MLAB, SCHREIBER, built, recording
 
 BOTH = [SCHREIBER.name, S2MLAB.name]
 

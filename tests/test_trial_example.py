@@ -8,7 +8,7 @@ import sys
 
 from gaitladder.reference.gait_table import load_gait_table
 
-from _trial_data import SCHREIBER, need
+from test_trial_helpers import SCHREIBER, need
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "lab_trial.py"
 

@@ -8,7 +8,7 @@ from gaitladder.errors import UserError
 from gaitladder.reference.trial.joint_centres import hip_joint_centres, pelvis_frame
 from gaitladder.reference.trial.marker_sets import choose_marker_set
 
-from _trial_data import S2MLAB, recording
+from test_trial_helpers import S2MLAB, recording
 
 #: The ISB-style labels of the trials -> Plug-in Gait names (lateral knee/ankle only, no medial markers).
 TO_PIG = {"R_IAS": "RASI", "L_IAS": "LASI", "R_IPS": "RPSI", "L_IPS": "LPSI", "R_FLE": "RKNE", "L_FLE": "LKNE",

@@ -1,4 +1,4 @@
-"""Shared access to the two real trials in ../shared/data/trials/ (tests skip cleanly when absent)."""
+"""Shared access to the two real trials in ../shared/data/trials/ (no tests here; the trial tests import it and skip cleanly when the data are absent)."""
 from __future__ import annotations
 
 import functools
