@@ -12,7 +12,7 @@ from gaitladder.reference.gait_table import load_gait_table, load_winter1991
 from gaitladder.reference.trial.format import read_trial_csv
 from gaitladder.reference.trial.trc import trc_text
 
-from test_trial_helpers import S2MLAB, SCHREIBER, TRIALS, need, recording
+from test_trial_helpers import S2MLAB, SCHREIBER, need, recording
 
 
 def _run(argv, capsys):

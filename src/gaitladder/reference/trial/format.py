@@ -26,7 +26,6 @@ import math
 
 import numpy as np
 
-from gaitladder.errors import UserError
 from gaitladder.frozen import FrozenMap
 from gaitladder.reference.gait_table import OPTIONAL_COLUMNS, REQUIRED_COLUMNS, ReferenceError, load_gait_table
 from gaitladder.storage.files import atomic_write_text
