@@ -1,11 +1,29 @@
-"""The error type for bad user input: one message that names the problem and, after "; ", the fix.
+"""The project's exception types: one base, and the input error whose message names the problem and, after "; ", the fix.
 
-:class:`UserError` subclasses ``ValueError`` so library callers that already
-catch ``ValueError`` keep working; the command line prints its message as the
-single line ``gaitladder: error: <problem>; <fix>`` and exits with code 2.
+:class:`GaitladderError` is the base of every error the library raises on
+purpose. :class:`InputError` is input that cannot be used (a file, an option, a
+value); it subclasses ``ValueError`` so library callers that already catch
+``ValueError`` keep working. The command line prints an InputError as the
+single line ``gaitladder: error: <problem>; <fix>`` and exits with code 2; any
+other exception reaching it is a bug in gaitladder (traceback, exit 1).
 """
 from __future__ import annotations
 
 
-class UserError(ValueError):
+class GaitladderError(Exception):
+    """Base of the errors gaitladder raises on purpose."""
+
+
+class InputError(GaitladderError, ValueError):
     """Input that cannot be used (a file, an option, a value); ``str(exc)`` is ``"<problem>; <fix>"``."""
+
+
+UserError = InputError
+"""The former name of :class:`InputError` (kept while modules still import it)."""
+
+
+class GaitTableError(InputError):
+    """A gait table (reference) that cannot be used; formerly ``gaitladder.reference.gait_table.ReferenceError``."""
+
+
+__all__ = ["GaitladderError", "InputError", "UserError", "GaitTableError"]

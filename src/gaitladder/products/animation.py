@@ -17,13 +17,20 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from gaitladder.errors import InputError
 from gaitladder.storage.files import atomic_path
 from gaitladder.products.figures import model_colour, model_label
 
 GHOST_COLOUR = "0.55"
+DEFAULT_FPS = 100.0
+"""Frames per second of simulated time (0.36 s of single support: 37 frames)."""
+DEFAULT_SLOWDOWN = 4.0
+"""Playback this many times slower than real time: 100 / 4 = 25 frames/s of playback."""
+DEFAULT_WIDTH_PX = 900
+"""Width of the animation, pixels."""
 
 
-class AnimationError(ValueError):
+class AnimationError(InputError):
     """An animation that cannot be written; the message names the problem and the fix."""
 
 
@@ -68,9 +75,95 @@ def world_points(model, angles_rad) -> dict:
     return {k: v[0] for k, v in out.items()} if single else out
 
 
+def _toe_names(model) -> tuple[str, ...]:
+    """Landmarks of the stance foot ahead of its MTP (the toes), drawn flat in heel rise; () without a foot contact."""
+    contact = model.foot_contact
+    if contact is None:
+        return ()
+    foot = model.segment(contact.segment)
+    return tuple(k for k, v in foot.points_m.items() if v[0] > contact.mtp_m[0] + 1e-12)
+
+
+def _flat_angle_rad(model) -> float | None:
+    """The stance foot's angle (rad) when flat: its locked angle in the phase that locks it."""
+    contact = model.foot_contact
+    for ph in model.phases:
+        if contact is not None and contact.segment in ph.locked_rad:
+            return float(ph.locked_rad[contact.segment])
+    return None
+
+
+def drawn_points(model, angles_rad) -> dict:
+    """:func:`world_points` as drawn: the stance foot's toes stay flat on the ground while the heel is up.
+
+    Parameters
+    ----------
+    model : ModelDescription
+    angles_rad : array_like, shape (S,)
+        Absolute angles (rad) of every segment, ``model.segment_names`` order.
+
+    Returns
+    -------
+    dict of str to ndarray, shape (2,)
+        As :func:`world_points`; a toe landmark of the stance foot is placed at the MTP plus its
+        MTP-to-toe vector at the flat angle whenever the foot has turned heel-up (clockwise) from flat.
+    """
+    pts = world_points(model, angles_rad)
+    toes, flat = _toe_names(model), _flat_angle_rad(model)
+    if not toes or flat is None:
+        return pts
+    contact = model.foot_contact
+    theta = float(np.asarray(angles_rad, dtype=float)[model.segment_names.index(contact.segment)])
+    if theta >= flat:  # flat (or toe-down, which the pinned MTP forbids): the foot is rigid
+        return pts
+    foot = model.segment(contact.segment)
+    mtp = pts[f"{contact.segment}.mtp"] if "mtp" in foot.points_m else None
+    if mtp is None:
+        return pts
+    c, s_ = np.cos(flat), np.sin(flat)
+    for name in toes:
+        dx, dy = np.subtract(foot.points_m[name], contact.mtp_m)
+        pts[f"{contact.segment}.{name}"] = mtp + np.array([c * dx - s_ * dy, s_ * dx + c * dy])
+    return pts
+
+
 def _segment_paths(model):
-    """For each segment, the point names its stick passes through: its joint, then its landmarks in order."""
-    return [(s.name, [f"{s.name}.joint"] + [f"{s.name}.{p}" for p in s.points_m]) for s in model.segments]
+    """For each segment, the point names its stick passes through: its joint, then its landmarks in order.
+
+    The stance foot's toes hang off its MTP (heel -> MTP -> toe), so the drawn toe hinge shows in heel rise.
+    """
+    toes = _toe_names(model)
+    paths = []
+    for s in model.segments:
+        names = [f"{s.name}.joint"] + [f"{s.name}.{p}" for p in s.points_m if p not in toes or
+                                       model.foot_contact.segment != s.name]
+        if toes and model.foot_contact.segment == s.name:
+            names += [f"{s.name}.mtp"] + [f"{s.name}.{p}" for p in toes]
+        paths.append((s.name, names))
+    return paths
+
+
+def check_frames(duration_s: float, *, fps: float, slowdown: float) -> int:
+    """The frame count of an animation of ``duration_s`` s at ``fps``, refused outside the plausible ranges.
+
+    Raises
+    ------
+    AnimationError
+        Frame rate, slowdown, playback rate (fps / slowdown, frames per second) or frame count outside
+        :mod:`gaitladder.storage.limits`.
+    """
+    from gaitladder.storage import limits
+    try:
+        limits.FRAME_RATE_FPS.check(fps, where="--fps: ")
+        limits.SLOWDOWN.check(slowdown, where="--slowdown: ")
+        limits.PLAYBACK_FPS.check(fps / slowdown, where="--fps / --slowdown: ")
+        n = frame_times(duration_s, fps).size
+        limits.ANIMATION_FRAMES.check(n, where=f"{duration_s:g} s at {fps:g} frames/s: ")
+    except AnimationError:
+        raise
+    except ValueError as exc:  # an InputError of the limits
+        raise AnimationError(str(exc)) from None
+    return n
 
 
 def frame_times(duration_s: float, fps: float) -> np.ndarray:
@@ -98,9 +191,9 @@ def reference_pose(reference, t_s: float, phase: str) -> np.ndarray:
     return ang
 
 
-def animate(result, reference, out_path, *, fps: float = 50.0, slowdown: float = 1.0,
+def animate(result, reference, out_path, *, fps: float = DEFAULT_FPS, slowdown: float = DEFAULT_SLOWDOWN,
             grf_scale_m_per_bw: float = 1.0, ghost_offset_m: float = 1.4, number=None,
-            dpi: float = 80.0) -> Path:
+            dpi: float = 100.0, width_px: int = DEFAULT_WIDTH_PX) -> Path:
     """Write an animation of ``result`` beside ``reference`` to ``out_path`` (``.gif``, or ``.mp4`` with ffmpeg).
 
     Parameters
@@ -111,9 +204,10 @@ def animate(result, reference, out_path, *, fps: float = 50.0, slowdown: float =
     out_path : path-like
         ``.gif`` (Pillow) or ``.mp4`` (needs ``ffmpeg`` on PATH). Written atomically.
     fps : float
-        Frames per second of simulated time.
+        Frames per second of simulated time (default :data:`DEFAULT_FPS`).
     slowdown : float
-        Playback is ``slowdown`` times slower than real time (playback rate ``fps / slowdown``).
+        Playback is ``slowdown`` times slower than real time (playback rate ``fps / slowdown`` frames per
+        second; default :data:`DEFAULT_SLOWDOWN`, 25 frames/s).
     grf_scale_m_per_bw : float
         Length of the drawn GRF arrow per body weight, m.
     ghost_offset_m : float
@@ -121,6 +215,9 @@ def animate(result, reference, out_path, *, fps: float = 50.0, slowdown: float =
     number : int, optional
         Model number, for its colour and label (default: parsed from the model name).
     dpi : float
+        Dots per inch of the drawing (sizes of text and lines scale with it).
+    width_px : int
+        Width of the frames, pixels.
 
     Returns
     -------
@@ -130,7 +227,8 @@ def animate(result, reference, out_path, *, fps: float = 50.0, slowdown: float =
     Raises
     ------
     AnimationError
-        Unknown suffix, MP4 without ffmpeg, missing directory, mismatched reference.
+        Unknown suffix, MP4 without ffmpeg, missing directory, mismatched reference, or a frame rate,
+        slowdown or frame count outside :mod:`gaitladder.storage.limits`.
     """
     out = Path(out_path)
     suffix = out.suffix.lower()
@@ -140,8 +238,6 @@ def animate(result, reference, out_path, *, fps: float = 50.0, slowdown: float =
         raise AnimationError("writing .mp4 needs ffmpeg on PATH; install ffmpeg or write a .gif instead")
     if not out.parent.is_dir():
         raise AnimationError(f"output directory {out.parent} does not exist; create it first")
-    if not (slowdown > 0):
-        raise AnimationError(f"slowdown must be > 0, got {slowdown!r}")
     model = result.model
     if reference.model.name != model.name or reference.model.segment_names != model.segment_names:
         raise AnimationError(f"the reference is for {reference.model.name}, the result for {model.name}; "
@@ -149,9 +245,10 @@ def animate(result, reference, out_path, *, fps: float = 50.0, slowdown: float =
     if number is None:
         digits = "".join(ch for ch in model.name if ch.isdigit())
         number = int(digits) if digits else model.name
+    check_frames(float(result.t_s[-1]), fps=fps, slowdown=slowdown)
     times = frame_times(float(result.t_s[-1]), fps)
     fig, update = _build(result, reference, times, number=number, grf_scale_m_per_bw=grf_scale_m_per_bw,
-                         ghost_offset_m=ghost_offset_m, dpi=dpi)
+                         ghost_offset_m=ghost_offset_m, dpi=dpi, width_px=width_px)
     from matplotlib.animation import FFMpegWriter, PillowWriter
     writer_cls = PillowWriter if suffix == ".gif" else FFMpegWriter
     writer = writer_cls(fps=fps / slowdown)
@@ -163,15 +260,16 @@ def animate(result, reference, out_path, *, fps: float = 50.0, slowdown: float =
     return out
 
 
-def _build(result, reference, times, *, number, grf_scale_m_per_bw, ghost_offset_m, dpi):
+def _build(result, reference, times, *, number, grf_scale_m_per_bw, ghost_offset_m, dpi,
+           width_px=DEFAULT_WIDTH_PX):
     """The figure and an ``update(frame_index)`` that draws that frame (no file written)."""
     model = result.model
     colour = model_colour(number)
     poses, ghosts, labels = [], [], []
     for t in times:
         ang, phase, i = _frame_state(result, t)
-        poses.append(world_points(model, ang))
-        g = world_points(model, reference_pose(reference, t, phase))
+        poses.append(drawn_points(model, ang))
+        g = drawn_points(model, reference_pose(reference, t, phase))
         ghosts.append({k: v + np.array([ghost_offset_m, 0.0]) for k, v in g.items()})
         labels.append((t, phase, i))
     bw = result.body_weight_n
@@ -190,9 +288,9 @@ def _build(result, reference, times, *, number, grf_scale_m_per_bw, ghost_offset
     pad = 0.12
     xlim, ylim = (lo[0] - pad, hi[0] + pad), (min(lo[1], 0.0) - pad, hi[1] + 0.25)
     # Size the figure to the data so equal aspect needs no extra data range.
-    width = 7.5
+    width = width_px / dpi
     ratio = (ylim[1] - ylim[0]) / (xlim[1] - xlim[0])
-    height = float(np.clip(width * 0.88 * ratio / 0.80, 3.0, 10.0))
+    height = float(np.clip(width * 0.88 * ratio / 0.80, 0.4 * width, 1.33 * width))
     fig = Figure(figsize=(width, height), dpi=dpi)
     FigureCanvasAgg(fig)
     ax = fig.add_axes((0.09, 0.1, 0.88, 0.80))

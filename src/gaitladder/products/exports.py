@@ -80,6 +80,7 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
+from gaitladder.errors import InputError
 from gaitladder.storage.files import usual_permissions
 from gaitladder.dynamics.actuation import MomentSchedule
 from gaitladder.conventions import ANATOMICAL_SIGN, DEG_PER_RAD
@@ -102,7 +103,7 @@ PLANAR_INERTIA_FRACTION = 0.500001
 relative, because MuJoCo rejects the exact equality when rounding makes Ixx + Iyy fall below Izz."""
 
 
-class ExportError(ValueError):
+class ExportError(InputError):
     """An export that cannot be made; the message names the problem and the fix."""
 
 

@@ -24,6 +24,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
+from gaitladder.errors import InputError
 from gaitladder.storage.files import atomic_path
 from gaitladder.conventions import DEG_PER_RAD, joint_angles_from_segment_angles
 from gaitladder.model.description import MODEL_TITLES
@@ -41,7 +42,7 @@ MOMENT_NOTE = ("Moments in the paper's convention: anticlockwise-positive on the
                "contact (not Winter's extensor/plantarflexor-positive).")
 
 
-class FigureError(ValueError):
+class FigureError(InputError):
     """Inputs that cannot be plotted; the message names the problem and the fix."""
 
 

@@ -19,6 +19,7 @@ from pathlib import Path
 import re
 from typing import Mapping, Sequence
 
+from gaitladder.errors import InputError
 from gaitladder.storage.files import atomic_path
 from gaitladder import __version__
 
@@ -26,7 +27,7 @@ _IMAGE_TYPES = ((b"\x89PNG\r\n\x1a\n", "image/png"), (b"GIF87a", "image/gif"), (
                 (b"\xff\xd8\xff", "image/jpeg"))
 
 
-class ReportError(ValueError):
+class ReportError(InputError):
     """Report input that cannot be used; the message names the problem and the fix."""
 
 

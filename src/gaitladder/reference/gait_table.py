@@ -28,6 +28,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 from gaitladder.conventions import DEG_PER_RAD, GRAVITY_MPS2, segment_angles_from_joint_angles, winter_moment_to_model
+from gaitladder.errors import GaitTableError
 from gaitladder.model.description import ModelDescription
 
 WINTER_STRIDE_TIME_S = 1.1396
@@ -48,10 +49,6 @@ OPTIONAL_COLUMNS = (
 )
 _MOMENT_COLUMN = {"hip_flexion": "hip_extensor_moment_Nm_per_kg", "knee_flexion": "knee_extensor_moment_Nm_per_kg",
                   "ankle_dorsiflexion": "ankle_plantarflexor_moment_Nm_per_kg"}
-
-
-class ReferenceError(ValueError):
-    """A reference table that cannot be used; the message names the problem and the fix."""
 
 
 @dataclass(frozen=True)
@@ -83,7 +80,7 @@ def load_winter1991() -> GaitTable:
 
 
 def load_gait_table(path, *, stride_time_s: float | None = None) -> GaitTable:
-    """A user's gait table (CSV in the Winter column format; see the README). Raises ReferenceError.
+    """A user's gait table (CSV in the Winter column format; see the README). Raises GaitTableError.
 
     The stride time (s) is ``stride_time_s`` if given, else a ``# stride_time_s = ...``
     comment in the file, else Winter's 1.1396 s.
@@ -91,8 +88,13 @@ def load_gait_table(path, *, stride_time_s: float | None = None) -> GaitTable:
     try:
         with open(path, newline="", encoding="utf-8-sig") as fh:
             lines = fh.read().splitlines()
+    except UnicodeDecodeError:
+        raise GaitTableError(f"reference file {path} is not a text file (not UTF-8); give a CSV gait table "
+                             "(see the README)") from None
+    except IsADirectoryError:
+        raise GaitTableError(f"reference file {path} is a directory; give the path of a CSV gait table") from None
     except OSError as exc:
-        raise ReferenceError(f"cannot read reference file {path}: {exc.strerror}; check the path") from None
+        raise GaitTableError(f"cannot read reference file {path}: {exc.strerror}; check the path") from None
     if stride_time_s is None:
         stride_time_s = _stride_time_comment(lines, path)
     return parse_gait_table(lines, source=str(Path(path).resolve()),
@@ -107,58 +109,77 @@ def _stride_time_comment(lines, path) -> float | None:
             try:
                 return float(text.split("=", 1)[1].split()[0])
             except (ValueError, IndexError):
-                raise ReferenceError(f"reference {path}: cannot read the stride time in {text!r}; "
+                raise GaitTableError(f"reference {path}: cannot read the stride time in {text!r}; "
                                      "write it as '# stride_time_s = 1.05'") from None
     return None
 
 
 def parse_gait_table(lines, *, source: str, stride_time_s: float) -> GaitTable:
-    """Parse and validate CSV lines of a gait table. Raises ReferenceError naming the problem."""
+    """Parse and validate CSV lines of a gait table. Raises GaitTableError naming the problem."""
     rows = list(csv.reader(line for line in lines if line.strip() and not line.startswith("#")))
     if not rows:
-        raise ReferenceError(f"reference {source} is empty; give a CSV with columns {', '.join(REQUIRED_COLUMNS)}")
+        raise GaitTableError(f"reference {source} is empty; give a CSV with columns {', '.join(REQUIRED_COLUMNS)}")
     header = [h.strip() for h in rows[0]]
+    dupes = sorted({h for h in header if header.count(h) > 1})
+    if dupes:
+        raise GaitTableError(f"reference {source} has duplicate column(s) {', '.join(dupes)}; give each column once")
     missing = [c for c in REQUIRED_COLUMNS if c not in header]
     if missing:
-        raise ReferenceError(f"reference {source} lacks column(s) {', '.join(missing)}; "
-                             f"required: {', '.join(REQUIRED_COLUMNS)}")
+        raise GaitTableError(f"reference {source} lacks column(s) {', '.join(missing)}; "
+                             f"give the required columns {', '.join(REQUIRED_COLUMNS)}")
     unknown = [c for c in header if c not in REQUIRED_COLUMNS + OPTIONAL_COLUMNS]
     if unknown:
-        raise ReferenceError(f"reference {source} has unknown column(s) {', '.join(unknown)}; "
-                             f"allowed: {', '.join(REQUIRED_COLUMNS + OPTIONAL_COLUMNS)}")
+        raise GaitTableError(f"reference {source} has unknown column(s) {', '.join(unknown)}; "
+                             f"use only {', '.join(REQUIRED_COLUMNS + OPTIONAL_COLUMNS)}")
     data = {h: [] for h in header}
     for i, row in enumerate(rows[1:], start=2):
         if len(row) != len(header):
-            raise ReferenceError(f"reference {source} line {i} has {len(row)} fields, the header has {len(header)}")
+            raise GaitTableError(f"reference {source} line {i} has {len(row)} fields, the header has {len(header)}; "
+                                 "give one value per column")
         for h, v in zip(header, row):
             v = v.strip()
             try:
                 data[h].append(float(v) if v else math.nan)
             except ValueError:
-                raise ReferenceError(f"reference {source} line {i}: {h} = {v!r} is not a number") from None
+                raise GaitTableError(f"reference {source} line {i}: {h} = {v!r} is not a number; "
+                                     "give numbers (empty for unknown)") from None
+            if h != "percent_stride" and math.isfinite(data[h][-1]):  # NaN (unknown) is judged per column below
+                _column_range(h).check(data[h][-1], where=f"reference {source} line {i}: {h}: ")
     cols = {h: np.asarray(v, dtype=float) for h, v in data.items()}
     _validate(cols, source, stride_time_s)
     return GaitTable(source=source, columns=cols, stride_time_s=float(stride_time_s))
 
 
+def _column_range(column: str):
+    """The plausible range (:mod:`gaitladder.storage.limits`) of a gait-table column's values."""
+    from gaitladder.storage import limits
+    if column.endswith("_sd_deg"):
+        return limits.GAIT_ANGLE_SD_DEG
+    if column.endswith("_deg"):
+        return limits.GAIT_ANGLE_DEG
+    if "_N_per_kg" in column:
+        return limits.GRF_N_PER_KG
+    return limits.MOMENT_NM_PER_KG
+
+
 def _validate(cols, source, stride_time_s):
     pct = cols["percent_stride"]
     if pct.size < 10:
-        raise ReferenceError(f"reference {source} has {pct.size} rows; give at least 10 samples over the stride")
+        raise GaitTableError(f"reference {source} has {pct.size} rows; give at least 10 samples over the stride")
     if not np.all(np.isfinite(pct)) or np.any(np.diff(pct) <= 0):
-        raise ReferenceError(f"reference {source}: percent_stride must increase strictly, without gaps or NaN")
+        raise GaitTableError(f"reference {source}: percent_stride must increase strictly; give one finite value per row")
     if pct[0] > 0.0 + 1e-9 or pct[-1] < 100.0 - 1e-9 or pct[-1] > 100.0 + 1e-9:
-        raise ReferenceError(f"reference {source}: percent_stride must run from 0 to 100 "
-                             f"(got {pct[0]:g} to {pct[-1]:g})")
+        raise GaitTableError(f"reference {source}: percent_stride must run from 0 to 100 "
+                             f"(got {pct[0]:g} to {pct[-1]:g}); give one whole stride from heel strike")
     for c in REQUIRED_COLUMNS[1:]:
         if not np.all(np.isfinite(cols[c])):
-            raise ReferenceError(f"reference {source}: {c} has empty or NaN values; fill every row")
+            raise GaitTableError(f"reference {source}: {c} has empty or NaN values; fill every row")
     span = max(np.ptp(cols[c]) for c in REQUIRED_COLUMNS[1:])
     if span < 5.0:
-        raise ReferenceError(f"reference {source}: joint angles vary by at most {span:.2f} over the stride; "
+        raise GaitTableError(f"reference {source}: joint angles vary by at most {span:.2f} over the stride; "
                              "they look like radians: give degrees")
     if not (isinstance(stride_time_s, (int, float)) and 0.3 <= stride_time_s <= 3.0):
-        raise ReferenceError(f"stride time {stride_time_s!r} s is implausible; give the stride duration in s "
+        raise GaitTableError(f"stride time {stride_time_s!r} s is implausible; give the stride duration in s "
                              "(0.3-3)")
 
 
@@ -241,9 +262,9 @@ def model_reference(model: ModelDescription, *, table: GaitTable | None = None, 
                     sample_interval_s: float = 0.001) -> ModelReference:
     """Convert ``table`` (default Winter 1991) into ``model``'s reference over single support."""
     if timing not in TIMINGS:
-        raise ReferenceError(f"unknown timing {timing!r}; choose paper or natural")
+        raise GaitTableError(f"unknown timing {timing!r}; choose paper or natural")
     if model.mass_kg is None:
-        raise ReferenceError(f"model {model.name} has no body mass; build it with mass_kg and height_m")
+        raise GaitTableError(f"model {model.name} has no body mass; build it with mass_kg and height_m")
     table = table or load_winter1991()
     window = SINGLE_SUPPORT_END_PCT - SINGLE_SUPPORT_START_PCT
     duration = PAPER_DURATION_S if timing == "paper" else table.stride_time_s * window / 100.0
@@ -368,7 +389,7 @@ def reference_from_trajectory(model: ModelDescription, *, t_s, angles_rad, veloc
     """
     t = np.asarray(t_s, dtype=float)
     if abs(t[0]) > 1e-12 or np.any(np.diff(t) <= 0):
-        raise ReferenceError("a trajectory reference needs strictly increasing times from 0 s")
+        raise GaitTableError("a trajectory reference needs strictly increasing times from 0 s")
     grf = np.full((t.size, 2), np.nan) if grf_bw_pct is None else np.asarray(grf_bw_pct, dtype=float)
     nan = np.full(t.size, np.nan)
     splines = {"angles": CubicSpline(t, angles_rad, axis=0), "velocities": CubicSpline(t, velocities_rps, axis=0),

@@ -80,6 +80,7 @@ import math
 import os
 import re
 import shlex
+from gaitladder.errors import InputError
 from gaitladder.frozen import FrozenMap
 from typing import Mapping
 
@@ -113,7 +114,7 @@ SIDES = ("right", "left")
 _LENGTH_UNITS_M = {"m": 1.0, "cm": 0.01, "mm": 0.001}
 
 
-class MarkerError(ValueError):
+class MarkerError(InputError):
     """Marker data that cannot be used; the message names the problem and the fix."""
 
 

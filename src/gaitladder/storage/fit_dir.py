@@ -6,10 +6,13 @@ A fit directory holds
 * ``reference.csv`` -- the reference it was fitted to (same columns),
 * ``moments.csv`` -- the fitted nodes (loadable by ``simulate --moments``),
 * ``initial_state.json`` -- the fitted initial state (``simulate --initial``),
-* ``fit.json`` -- what was fitted, how, the RMS errors, solver status and the
-  package versions.
+* ``fit.json`` -- what was fitted (the model's full description under
+  ``description``, so any model reloads), how, the RMS errors, solver status
+  and the package versions.
 
-Everything is written atomically (:func:`gaitladder.storage.files.atomic_write_dir`).
+Everything is written atomically (:func:`gaitladder.storage.atomic.atomic_write_dir`),
+and a fit that did not converge never replaces a directory holding a good
+result: it is written beside it (:func:`gaitladder.storage.atomic.place_result`).
 """
 from __future__ import annotations
 
@@ -17,11 +20,13 @@ from dataclasses import asdict, dataclass
 import json
 from pathlib import Path
 
-from gaitladder.errors import UserError
+from gaitladder.errors import InputError as UserError
 from gaitladder.fitting.collocation import FitOptions, FitResult
-from gaitladder.storage.files import (_jsonable, atomic_write_dir, initial_state_json_text, moments_csv_text, read_initial_state_json,
-                 read_moments_csv, reference_table, table_csv_text, trajectory_csv_text, versions)
 from gaitladder.model.description import ModelDescription, build_model
+from gaitladder.storage.atomic import place_result
+from gaitladder.storage.formats import (_jsonable, initial_state_json_text, moments_csv_text, read_initial_state_json,
+                                        read_moments_csv, reference_table, table_csv_text, trajectory_csv_text)
+from gaitladder.storage.versions import versions
 
 FIT_FILES = ("trajectory.csv", "reference.csv", "moments.csv", "initial_state.json", "fit.json")
 
@@ -39,7 +44,8 @@ def fit_summary(result: FitResult, *, extra: dict | None = None) -> dict:
     ``timing``, ``duration_s``, ``reference_source``, ``phase_held``, ``angle_rms_deg``,
     ``velocity_rms_dps``, ``moment_rms_nm``, ``grf_rms_bw_pct``, ``cost``, ``solver_status``, ``success``,
     ``iterations``, ``wall_time_s``, ``resim_max_deviation_deg``, ``switch_time_s``, ``heel_rise_time_s``,
-    ``start_costs``, ``warnings``, ``options``, ``versions``, then ``extra``.
+    ``start_costs``, ``warnings``, ``options``, ``versions``, ``description`` (``model.to_dict()``), then
+    ``extra``.
     """
     m = result.model
     ref = result.reference
@@ -57,21 +63,31 @@ def fit_summary(result: FitResult, *, extra: dict | None = None) -> dict:
         "switch_time_s": result.switch_time_s, "heel_rise_time_s": result.heel_rise_time_s,
         "start_costs": list(result.start_costs), "warnings": list(result.warnings),
         "options": asdict(result.options), "versions": versions(),
+        "description": m.to_dict(),
     }
     out.update(extra or {})
     return _jsonable(out)
 
 
-def write_fit_dir(result: FitResult, out_dir, *, extra: dict | None = None) -> Path:
-    """Write the five fit files into ``out_dir`` atomically; returns the directory."""
-    files = {
+def fit_files(result: FitResult, *, extra: dict | None = None) -> dict:
+    """The five files of a fit directory: file name -> text."""
+    return {
         "trajectory.csv": trajectory_csv_text(result.simulation),
         "reference.csv": table_csv_text(reference_table(result.reference)),
         "moments.csv": moments_csv_text(result.moments),
         "initial_state.json": initial_state_json_text(result.initial, result.model),
         "fit.json": json.dumps(fit_summary(result, extra=extra), indent=2, allow_nan=False) + "\n",
     }
-    return atomic_write_dir(out_dir, files)
+
+
+def write_fit_dir(result: FitResult, out_dir, *, extra: dict | None = None) -> Path:
+    """Write the five fit files into ``out_dir`` atomically; returns the directory written.
+
+    A fit that did not converge (``result.success`` false) does not replace an
+    ``out_dir`` holding a good result: it goes to ``<out_dir>.failed-<time>/``
+    beside it, and that path is returned.
+    """
+    return place_result(out_dir, fit_files(result, extra=extra), complete=bool(result.success), summary="fit.json")
 
 
 @dataclass(frozen=True)
@@ -113,15 +129,106 @@ def load_fit_dir(directory) -> LoadedFit:
         raise UserError(f"fit directory {d} lacks {', '.join(missing)}; give a directory written by 'gaitladder fit'")
     try:
         summary = json.loads((d / "fit.json").read_text())
-        number, mass, height = summary["model_number"], summary["mass_kg"], summary["height_m"]
+        if not isinstance(summary, dict):
+            raise TypeError(f"a JSON {type(summary).__name__}, not an object")
+        absent = [k for k in ("model_number", "mass_kg", "height_m", "duration_s") if k not in summary]
+        if absent:
+            raise KeyError(", ".join(absent))
         duration = float(summary["duration_s"])
-    except (json.JSONDecodeError, KeyError, TypeError, ValueError) as exc:
+    except (json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError, ValueError) as exc:
         raise UserError(f"{d / 'fit.json'} is not a gaitladder fit summary ({exc}); re-run 'gaitladder fit'") from None
-    if number is None:
-        raise UserError(f"{d} holds a fit of a user-built model; load it in Python with its description")
-    model = build_model(int(number), mass_kg=float(mass), height_m=float(height))
+    model = _fit_model(d, summary)
     phase = summary.get("phase_held")
     moments = read_moments_csv(d / "moments.csv", model, duration_s=duration)
     initial = read_initial_state_json(d / "initial_state.json", model, phase)
     return LoadedFit(directory=d, summary=summary, model=model, moments=moments, initial=initial,
                      duration_s=duration, phase_held=phase)
+
+
+def _fit_model(d: Path, summary: dict) -> ModelDescription:
+    """The fitted model: rebuilt from fit.json's ``description`` when present, else the paper's model by number."""
+    number, mass, height = summary["model_number"], summary["mass_kg"], summary["height_m"]
+    described = summary.get("description")
+    if described is not None and hasattr(ModelDescription, "from_dict"):
+        try:
+            return ModelDescription.from_dict(described)
+        except (ValueError, KeyError, TypeError) as exc:
+            raise UserError(f"{d / 'fit.json'}: its model description cannot be read ({' '.join(str(exc).split())}); "
+                            "re-run 'gaitladder fit'") from None
+    if number is None:
+        raise UserError(f"{d} holds a fit of a user-built model without its description; load it in Python with "
+                        "its description")
+    return build_model(int(number), mass_kg=float(mass), height_m=float(height))
+
+
+def resimulate(loaded: LoadedFit):
+    """The plain simulator's run of a loaded fit: its moments from its initial state, its phase held (or not).
+
+    Raises
+    ------
+    InputError
+        When the integrator gives up (the directory's files were edited into nonsense).
+    """
+    from gaitladder.simulation.simulator import simulate
+    try:
+        return simulate(loaded.model, moments=loaded.moments, initial=loaded.initial, duration_s=loaded.duration_s,
+                        phase=loaded.phase_held)
+    except RuntimeError as exc:
+        raise UserError(f"re-simulating {loaded.directory} failed: {' '.join(str(exc).split())}; re-run "
+                        "'gaitladder fit'") from None
+
+
+def fit_reference(loaded: LoadedFit, *, warn=None):
+    """The reference a fit was made against, rebuilt from fit.json's timing and reference source.
+
+    A user's gait table is read again from the path fit.json names; when that
+    file is gone, Winter's 1991 data stands in (``warn`` is told), since the
+    fit directory's reference.csv lacks what a ModelReference needs (the
+    stride, the SDs).
+
+    Parameters
+    ----------
+    loaded : LoadedFit
+    warn : callable, optional
+        Receives a one-line warning.
+
+    Returns
+    -------
+    gaitladder.reference.gait_table.ModelReference
+    """
+    from gaitladder.reference.gait_table import (SINGLE_SUPPORT_END_PCT, SINGLE_SUPPORT_START_PCT, load_gait_table,
+                                                 model_reference)
+
+    summary = loaded.summary
+    timing = summary.get("timing") or "paper"
+    source = summary.get("reference_source") or "winter1991"
+    table = None
+    if source != "winter1991":
+        if Path(source).is_file():
+            # Under natural timing the window is 40 % of the stride, so the fit's duration gives the stride
+            # time it used (which may have come from --stride-time rather than the file).
+            stride = (loaded.duration_s * 100.0 / (SINGLE_SUPPORT_END_PCT - SINGLE_SUPPORT_START_PCT)
+                      if timing == "natural" else None)
+            table = load_gait_table(source, stride_time_s=stride)
+        elif warn is not None:
+            warn(f"the fit's reference {source} no longer exists; showing Winter's 1991 data as the reference")
+    return model_reference(loaded.model, table=table, timing=timing)
+
+
+def trajectory_deviation_deg(loaded: LoadedFit, result) -> float | None:
+    """Largest |angle difference| (deg) between ``result`` and the fit's own trajectory.csv (None without one).
+
+    The fit's trajectory.csv is the same simulator's run of the same inputs: a
+    difference means a changed simulator (or an edited file).
+    """
+    import numpy as np
+    from gaitladder.storage.formats import read_trajectory_csv
+
+    fitted = loaded.directory / "trajectory.csv"
+    if not fitted.is_file():
+        return None
+    traj = read_trajectory_csv(fitted)
+    deg = np.degrees(result.angles_rad)
+    devs = [float(np.nanmax(np.abs(np.interp(traj.t_s, result.t_s, deg[:, k]) - traj[f"{s}_deg"])))
+            for k, s in enumerate(loaded.model.segment_names) if f"{s}_deg" in traj.columns]
+    return max(devs) if devs else None

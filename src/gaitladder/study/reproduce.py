@@ -1,23 +1,25 @@
 """The main job: fit Models 1-5 to the reference and write the paper's Table 1, Figures 3-5, the mechanism table and the findings.
 
 Everything is first written into a temporary directory next to the output and
-moved into place at the end, so an interrupted run leaves no half-written
-results.
+moved into place at the end (:mod:`gaitladder.storage.atomic`), so an
+interrupted run leaves no half-written results; and a reproduction in which
+some fit did not converge never replaces a good one: it is written beside it,
+in ``<out>.failed-YYYYmmdd-HHMMSS/``.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
 import json
-import os
 from pathlib import Path
-import shutil
-import tempfile
 import time
 from typing import Callable
 
 from gaitladder.errors import UserError
 from gaitladder.fitting.collocation import FitOptions, fit
-from gaitladder.storage.files import _jsonable, usual_permissions, versions
+from gaitladder.storage.atomic import (discard, failed_path, holds_good_result, make_temp_dir, move_dir_into_place,
+                                       usual_permissions)
+from gaitladder.storage.formats import _jsonable
+from gaitladder.storage.versions import versions
 from gaitladder.model.description import MODEL_NUMBERS, PAPER_SUBJECT, build_model
 from gaitladder.reference.gait_table import GaitTable, model_reference
 from gaitladder.storage.fit_dir import write_fit_dir
@@ -35,6 +37,10 @@ class ReproduceResult:
     Attributes
     ----------
     out_dir : Path
+        Where it was written: the output asked for, or ``<out>.failed-<time>`` beside it when some fit did not
+        converge and the output held a good result.
+    complete : bool
+        Whether every fit converged (Model 1's unregularised fit included).
     fits : dict of int to FitResult
     table1 : list of dict
         :func:`gaitladder.products.tables.table1_rows`.
@@ -43,6 +49,7 @@ class ReproduceResult:
     """
 
     out_dir: Path
+    complete: bool
     fits: dict
     table1: list
     findings: list
@@ -51,7 +58,8 @@ class ReproduceResult:
 
 def reproduce(out_dir, *, seed: int = 0, starts: int = 16, timing: str = "paper", method: str = "collocation",
               models=MODEL_NUMBERS, table: GaitTable | None = None, mass_kg: float | None = None,
-              height_m: float | None = None, progress: Callable[[str], None] | None = None) -> ReproduceResult:
+              height_m: float | None = None, progress: Callable[[str], None] | None = None,
+              max_iter: int | None = None) -> ReproduceResult:
     """Fit each model and write the reproduction into ``out_dir`` (see :data:`OUTPUT_FILES` and ``model<N>/``).
 
     Parameters
@@ -67,6 +75,8 @@ def reproduce(out_dir, *, seed: int = 0, starts: int = 16, timing: str = "paper"
         The subject; both default to the paper's 80 kg, 1.8 m.
     progress : callable, optional
         Receives one-line progress messages.
+    max_iter : int, optional
+        IPOPT iteration limit of each local solve (default: :class:`FitOptions`').
     """
     say = progress or (lambda msg: None)
     out = Path(out_dir)
@@ -82,30 +92,42 @@ def reproduce(out_dir, *, seed: int = 0, starts: int = 16, timing: str = "paper"
     for n in models:
         model = build_model(n, mass_kg=mass, height_m=height)
         ref = model_reference(model, table=table, timing=timing)
-        opts = FitOptions(method=method, seed=seed, starts=starts)
+        opts = FitOptions(method=method, seed=seed, starts=starts,
+                          **({} if max_iter is None else {"max_iter": max_iter}))
         say(f"fitting model {n} ({method}, {starts} start{'s' if starts > 1 else ''}, seed {seed})")
         fits[n] = fit(model, ref, options=opts, progress=say)
         times[n] = fits[n].wall_time_s
         if n == 1:
             # Finding 1 is about the moment the kinematics need, so it is judged on a fit without the pull.
             m1_free = fit(model, ref, options=replace(opts, moment_weight=0.0, starts=1))
+    complete = all(r.success for r in fits.values()) and (m1_free is None or bool(m1_free.success))
+    target = out if complete or not holds_good_result(out, summary="reproduce.json") else failed_path(out)
     say("writing tables, figures and findings")
-    tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp"))
+    tmp = make_temp_dir(out.parent, name=out.name)
     try:
         rows = table1_rows(fits)
         found = findings(fits, m1_free_hip=m1_free)
         _write_outputs(tmp, fits, rows, found, m1_free, timing=timing, seed=seed, starts=starts, method=method,
                        source=(table.source if table else "winter1991"), times=times,
-                       wall=time.perf_counter() - t0)
-        _move_into_place(tmp, out)
+                       wall=time.perf_counter() - t0, complete=complete)
+        _permissions(tmp)
+        move_dir_into_place(tmp, target)
     finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+        discard(tmp)
     wall = time.perf_counter() - t0
-    say(f"done in {wall:.1f} s: {out}")
-    return ReproduceResult(out_dir=out, fits=fits, table1=rows, findings=found, wall_time_s=wall)
+    say(f"done in {wall:.1f} s: {target}")
+    return ReproduceResult(out_dir=target, complete=complete, fits=fits, table1=rows, findings=found, wall_time_s=wall)
 
 
-def _write_outputs(tmp: Path, fits, rows, found, m1_free, *, timing, seed, starts, method, source, times, wall):
+def _permissions(tmp: Path) -> None:
+    usual_permissions(tmp, directory=True)
+    for sub in tmp.iterdir():
+        if sub.is_dir():
+            usual_permissions(sub, directory=True)
+
+
+def _write_outputs(tmp: Path, fits, rows, found, m1_free, *, timing, seed, starts, method, source, times, wall,
+                   complete):
     from gaitladder.products.figures import write_figures
     ref_any = next(iter(fits.values())).reference
     note = (f"Timing: {timing} ({ref_any.duration_s:g} s of single support, {ref_any.percent_start:g}-"
@@ -130,30 +152,8 @@ def _write_outputs(tmp: Path, fits, rows, found, m1_free, *, timing, seed, start
         "table1_at_or_below_paper": sum(bool(r["at_or_below_paper"]) for r in rows),
         "table1_compared": sum(r["at_or_below_paper"] is not None for r in rows),
         "warnings": {n: list(r.warnings) for n, r in fits.items()},
+        "all_converged": complete,
+        "converged": {n: bool(r.success) for n, r in fits.items()},
         "versions": versions(),
     }
     (tmp / "reproduce.json").write_text(json.dumps(_jsonable(summary), indent=2, allow_nan=False) + "\n")
-
-
-def _move_into_place(tmp: Path, out: Path) -> None:
-    """Move the finished outputs into ``out``: a rename when it is new, else entry by entry."""
-    usual_permissions(tmp, directory=True)
-    for sub in tmp.iterdir():
-        if sub.is_dir():
-            usual_permissions(sub, directory=True)
-    if not out.exists():
-        os.rename(tmp, out)
-        tmp.mkdir()  # so the caller's cleanup has something to remove
-        return
-    for entry in tmp.iterdir():
-        target = out / entry.name
-        if entry.is_dir():
-            if target.exists():
-                trash = Path(tempfile.mkdtemp(dir=out, prefix=f".{entry.name}.old."))
-                os.rename(target, trash / entry.name)
-                os.rename(entry, target)
-                shutil.rmtree(trash, ignore_errors=True)
-            else:
-                os.rename(entry, target)
-        else:
-            os.replace(entry, target)

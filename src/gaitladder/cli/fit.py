@@ -1,0 +1,112 @@
+"""``gaitladder fit``: fit a model's initial state and moment nodes to the reference; the fit options ``reproduce`` shares."""
+from __future__ import annotations
+
+import argparse
+
+from gaitladder.cli.registry import (DEFAULT_NODES, EXIT_NOT_CONVERGED, EXIT_OK, Ui, add_model_argument,
+                                     add_out_argument, add_subject_arguments, add_timing_argument, bounded,
+                                     build_subject_model, check_phase, node_count, stride_seconds, subcommand,
+                                     subject)
+from gaitladder.errors import InputError
+from gaitladder.storage import limits
+
+
+def _method(text: str) -> str:
+    names = {"default": "collocation", "collocation": "collocation", "shooting": "shooting"}
+    if text not in names:
+        raise argparse.ArgumentTypeError(f"unknown method {text!r}; choose default (collocation) or shooting")
+    return names[text]
+
+
+def add_fit_options(p, *, starts_default: int) -> None:
+    """The options ``fit`` and ``reproduce`` share: method, seed, starts, timing, weighting, reference, subject."""
+    p.add_argument("--method", type=_method, default="collocation",
+                   help="default: direct collocation (implicit dynamics); shooting: single shooting")
+    p.add_argument("--seed", type=bounded(limits.SEED, option="--seed"), default=0,
+                   help="seed of the multi-start (default 0)")
+    p.add_argument("--starts", type=bounded(limits.STARTS, option="--starts"), default=starts_default,
+                   help=f"trial points of the global stage, scored by forward simulation; the local solver "
+                        f"starts from the best ({limits.STARTS.text()}; default {starts_default})")
+    p.add_argument("--max-iter", type=bounded(limits.MAX_ITER, option="--max-iter"), default=None, metavar="N",
+                   help="IPOPT iteration limit of each local solve (default 3000); a fit that stops at it has "
+                        "not converged (exit code 3)")
+    add_timing_argument(p, help="paper: 10-50 %% of the stride onto 0.36 s (default); natural: the stride time")
+    p.add_argument("--weighting", choices=("uniform", "progressive"), default="uniform",
+                   help="progressive: later tracking errors weigh more (the paper's suggestion)")
+    p.add_argument("--reference", metavar="FILE",
+                   help="your own gait table (CSV, see the README) instead of Winter's 1991 data")
+    p.add_argument("--stride-time", type=stride_seconds, metavar="S",
+                   help="stride duration of --reference, s, 0.3-3 (default: a '# stride_time_s = ...' line in the "
+                        "file, else Winter's 1.1396 s)")
+    add_subject_arguments(p)
+
+
+def load_table(args):
+    """The user's gait table of ``--reference`` (None: Winter's); InputError on a stray ``--stride-time``."""
+    from gaitladder.reference.gait_table import load_gait_table
+    if not args.reference:
+        if args.stride_time is not None:
+            raise InputError("--stride-time is the stride duration of --reference; give --reference FILE too, "
+                             "or drop --stride-time")
+        return None
+    return load_gait_table(args.reference, stride_time_s=args.stride_time)
+
+
+def fit_options(args, **more):
+    """The :class:`FitOptions` of the shared options (plus ``more``)."""
+    from gaitladder.fitting.collocation import FitOptions
+    extra = {} if args.max_iter is None else {"max_iter": args.max_iter}
+    return FitOptions(method=args.method, seed=args.seed, starts=args.starts, weighting=args.weighting, **extra,
+                      **more)
+
+
+def _fit_arguments(p):
+    add_model_argument(p)
+    add_fit_options(p, starts_default=16)
+    p.add_argument("--moment-weight", type=bounded(limits.MOMENT_WEIGHT, option="--moment-weight"), metavar="W",
+                   help="weight of the pull towards the reference moments, "
+                        f"{limits.MOMENT_WEIGHT.text()} (default: the swept per-model value)")
+    p.add_argument("--nodes", type=node_count, default=DEFAULT_NODES, metavar="K",
+                   help=f"moment nodes per joint, {limits.MOMENT_NODES.text()} (default {DEFAULT_NODES})")
+    p.add_argument("--phase", help="hold one phase throughout (e.g. foot_flat: the heel never rises)")
+    add_out_argument(p, kind="dir", help="output directory: trajectory.csv, reference.csv, moments.csv, "
+                                         "initial_state.json, fit.json (a fit that does not converge never "
+                                         "replaces a good one: it goes to DIR.failed-YYYYmmdd-HHMMSS)")
+
+
+@subcommand("fit", help="Fit a model's initial state and moment nodes to track the reference kinematics.",
+            arguments=_fit_arguments)
+def run_fit(args, ui: Ui) -> int:
+    from gaitladder.fitting.collocation import default_moment_weight, fit
+    from gaitladder.reference.gait_table import model_reference
+    from gaitladder.storage.atomic import check_output_dir
+    from gaitladder.storage.fit_dir import write_fit_dir
+
+    model = build_subject_model(args)
+    phase = check_phase(model, args.phase)
+    out = check_output_dir(args.out)
+    table = load_table(args)
+    weight = default_moment_weight(model) if args.moment_weight is None else args.moment_weight
+    opts = fit_options(args, n_nodes=args.nodes, moment_weight=weight)
+    ref = model_reference(model, table=table, timing=args.timing)
+    ui.note(f"fitting {model.name} to {ref.source} (timing {args.timing}: {ref.duration_s:g} s), method "
+            f"{args.method}, {args.starts} start(s), seed {args.seed}, moment weight {weight:g}")
+    result = fit(model, ref, options=opts, phase=phase, progress=ui.progress)
+    written = write_fit_dir(result, out, extra={"subject": subject(args)[2]})
+    for w in result.warnings:
+        ui.warn(w)
+    if ref.moments_source == "inverse dynamics":
+        ui.note("the reference table has no joint moments: the initial guess and the pull use the model's "
+                "inverse dynamics of the reference kinematics")
+    tracked = {s: v for s, v in result.angle_rms_deg.items()
+               if s != (model.foot_contact.segment if model.foot_contact else None)}
+    worst = max(tracked, key=tracked.get)
+    ui.note(f"{result.status}: worst tracked segment angle RMS {tracked[worst]:.3f} deg ({worst}), "
+            f"re-simulation deviation "
+            f"{result.resim_max_deviation_deg:.4f} deg, {result.wall_time_s:.1f} s; wrote {written}")
+    if result.success:
+        return EXIT_OK
+    where = (f"kept {out} (it holds a good result) and wrote this one beside it, to {written}"
+             if written != out else f"wrote it to {written}")
+    ui.warn(f"the fit did not converge ({result.status}); {where}")
+    return EXIT_NOT_CONVERGED

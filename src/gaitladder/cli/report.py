@@ -1,0 +1,37 @@
+"""``gaitladder report``: one self-contained HTML report of a fit or of a reproduction."""
+from __future__ import annotations
+
+from gaitladder.cli.registry import EXIT_OK, Ui, add_out_argument, load_fit, subcommand
+from gaitladder.errors import InputError
+
+
+def _report_arguments(p):
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument("--fit", metavar="DIR", help="a fit directory: its model, fit summary and Figures 3-5")
+    src.add_argument("--reproduce", metavar="DIR", help="a 'gaitladder reproduce' directory: every model, Table 1, "
+                                                        "the findings and the figures")
+    add_out_argument(p, kind="file", help="output HTML file (self-contained: images embedded)")
+
+
+@subcommand("report", help="Write one self-contained HTML report of a fit or of a reproduction.",
+            arguments=_report_arguments)
+def run_report(args, ui: Ui) -> int:
+    from gaitladder.products.report_inputs import (reproduction_fit_dirs, write_fit_report,
+                                                   write_reproduction_report)
+    from gaitladder.storage.atomic import check_output_file
+    from gaitladder.storage.fit_dir import fit_reference, resimulate
+
+    out = check_output_file(args.out)
+    if out.suffix.lower() not in (".html", ".htm"):
+        raise InputError(f"the report is HTML; give --out ending in .html, not {out.name}")
+    if args.fit:
+        loaded = load_fit(args.fit)
+        reference = fit_reference(loaded, warn=ui.warn)
+        ui.progress(f"re-simulating the fit in {loaded.directory} ({loaded.model.name}) for its figures")
+        write_fit_report(loaded, reference, resimulate(loaded), out)
+    else:
+        loaded = [load_fit(p) for p in reproduction_fit_dirs(args.reproduce)]
+        ui.progress(f"report of {len(loaded)} model(s) from {args.reproduce}")
+        write_reproduction_report(args.reproduce, loaded, out)
+    ui.note(f"wrote {out} ({out.stat().st_size / 1e3:.0f} kB, images embedded)")
+    return EXIT_OK
