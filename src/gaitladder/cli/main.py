@@ -210,7 +210,10 @@ def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit code (see the module docstring)."""
     parser = build_parser()
     try:
-        args = parser.parse_args(argv)
+        args, extra = parser.parse_known_args(argv)
+        if extra:
+            command = f"{PROG} {args.command}" if getattr(args, "command", None) else PROG
+            raise UsageError(f"unrecognized arguments: {' '.join(extra)}; see '{command} --help'")
     except UsageError as exc:
         print(f"{PROG}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
