@@ -223,3 +223,58 @@ def test_animation_bad_output_is_refused(fits, tmp_path, monkeypatch):
     with pytest.raises(animation.AnimationError, match="reference"):
         animation.animate(res, fits[4][1], tmp_path / "walk.gif")
     assert os.listdir(tmp_path) == []
+
+
+def test_default_animation_is_smooth_and_large(fits, tmp_path):
+    res, ref = fits[4]
+    out = animation.animate(res, ref, tmp_path / "walk.gif")
+    with Image.open(out) as im:
+        assert im.n_frames == 37  # 0 to 0.36 s every 10 ms of simulated time
+        assert im.size[0] >= 800
+        delays = []
+        for k in range(im.n_frames):
+            im.seek(k)
+            delays.append(im.info["duration"])
+    assert max(delays) <= 40  # >= 25 frames/s of playback
+    assert os.listdir(tmp_path) == ["walk.gif"]
+
+
+def test_frame_count_is_bounded(fits, tmp_path):
+    res, ref = fits[3]
+    with pytest.raises(animation.AnimationError, match="playback rate"):
+        animation.animate(res, ref, tmp_path / "walk.gif", fps=1000.0, slowdown=1.0)
+    with pytest.raises(animation.AnimationError, match="frame count"):
+        animation.check_frames(5.0, fps=1000.0, slowdown=100.0)
+    assert animation.check_frames(0.36, fps=100.0, slowdown=4.0) == 37
+    assert os.listdir(tmp_path) == []
+
+
+def _foot_line(update, model, artists_k):
+    paths = animation._segment_paths(model)
+    index = [name for name, _ in paths].index(model.foot_contact.segment)
+    return artists_k[index], paths[index][1]
+
+
+def test_toe_is_drawn_on_the_ground_in_heel_rise(fits):
+    res, ref = fits[4]
+    model = res.model
+    assert "heel_rise" in res.phase
+    times = animation.frame_times(float(res.t_s[-1]), 100)
+    fig, update = animation._build(res, ref, times, number=4, grf_scale_m_per_bw=1.0, ghost_offset_m=1.4, dpi=40)
+    foot = model.segment_names.index("stance_foot")
+    checked = 0
+    for k, t in enumerate(times):
+        line, names = _foot_line(update, model, update(k))
+        assert names[-1] == "stance_foot.toe" and names[-2] == "stance_foot.mtp"  # the toes hang off the MTP
+        y = np.asarray(line.get_ydata(), dtype=float)
+        angles, phase, i = animation._frame_state(res, t)
+        rigid_toe_y = animation.world_points(model, angles)["stance_foot.toe"][1]
+        if angles[foot] < 0.0:  # heel up (clockwise from flat)
+            assert y[-1] == pytest.approx(0.0, abs=1e-12)  # the toe on the ground ...
+            if angles[foot] < -1e-3:
+                assert rigid_toe_y < -1e-4  # ... where the rigid foot would have put it through the floor
+                assert y[names.index("stance_foot.heel")] > 1e-4  # and the heel is up
+                checked += 1
+        else:
+            assert y[-1] == pytest.approx(rigid_toe_y, abs=1e-12)
+    assert checked >= 3

@@ -87,6 +87,14 @@ RUNNER = textwrap.dedent('''
                 announce()
                 time.sleep(1.0)
         os.replace = slow
+    elif patch == "hook":  # a command that registered clean-up (e.g. closing a cluster), then works a while
+        import gaitladder.reference.gait_table as g
+        from gaitladder.cli.main import on_interrupt
+        on_interrupt(lambda: open("hook-ran", "w").write("yes"))
+        def slow(*a, **k):
+            announce()
+            time.sleep(60)
+        g.model_reference = slow
     from gaitladder.cli.main import main
     sys.exit(main(argv))
 ''')
@@ -212,3 +220,11 @@ def test_handlers_are_restored_after_main(tmp_path):
     before = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
     assert main(["-q", "describe", "--model", "1"]) == 0
     assert (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)) == before
+
+
+def test_interrupt_hooks_run_before_the_exit(tmp_path):
+    proc = _start(tmp_path, "hook", "reference", "--model", "3", "--out", tmp_path / "r.csv")
+    code, err, latency = _signal_at_marker(proc, signal.SIGTERM)
+    _assert_stopped(code, err, latency, signal.SIGTERM)
+    assert (tmp_path / "hook-ran").read_text() == "yes"
+    assert os.listdir(tmp_path) == ["hook-ran"]
