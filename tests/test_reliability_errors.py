@@ -148,3 +148,11 @@ def test_unknown_input_problem_without_a_fix_names_the_command(capsys, monkeypat
     monkeypatch.setattr(gt, "model_reference", bad)
     line = one_line(*run(capsys, "reference", "--model", "3", "--out", tmp_path / "r.csv"))
     assert "see 'gaitladder reference --help'" in line
+
+
+def test_binary_marker_file_names_the_file(capsys, tmp_path):
+    src = tmp_path / "walk.trc"
+    src.write_bytes(bytes(range(256)) * 8)
+    line = one_line(*run(capsys, "markers", src, "--out", tmp_path / "t.csv"), "walk.trc")
+    assert "codec" not in line
+    assert sorted(os.listdir(tmp_path)) == ["walk.trc"]

@@ -74,14 +74,13 @@ from dataclasses import dataclass
 import json
 import math
 import os
-import tempfile
 from typing import Mapping
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
 from gaitladder.errors import InputError
-from gaitladder.storage.files import usual_permissions
+from gaitladder.storage.atomic import atomic_write_dir
 from gaitladder.dynamics.actuation import MomentSchedule
 from gaitladder.conventions import ANATOMICAL_SIGN, DEG_PER_RAD
 from gaitladder.model.description import ModelDescription
@@ -119,23 +118,10 @@ def _check(model: ModelDescription, result: SimulationResult) -> None:
 
 
 def _write_files(out_dir, files: Mapping[str, str]) -> dict[str, str]:
-    """Write ``{file name: text}`` into ``out_dir`` atomically (all temporaries first, then renames)."""
-    os.makedirs(out_dir, exist_ok=True)
-    temps = []
-    try:
-        for name, text in files.items():
-            fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix="-" + name, dir=out_dir)
-            temps.append((tmp, os.path.join(out_dir, name)))
-            with os.fdopen(fd, "w", newline="") as fh:
-                fh.write(text)
-        for tmp, final in temps:
-            usual_permissions(tmp)
-            os.replace(tmp, final)
-    except BaseException:
-        for tmp, _ in temps:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-        raise
+    """Write ``{file name: text}`` into ``out_dir`` atomically (:func:`gaitladder.storage.atomic.atomic_write_dir`:
+    its temporaries are registered, so an interrupt removes them)."""
+    os.makedirs(os.path.dirname(os.path.abspath(out_dir)), exist_ok=True)
+    atomic_write_dir(out_dir, files)
     return {name: os.path.join(out_dir, name) for name in files}
 
 
