@@ -433,3 +433,35 @@ def test_initial_state_json_round_trip_in_degrees(tmp_path):
     assert isinstance(back, InitialState)
     for s in model.segment_names:
         assert back.velocities_rps[s] == pytest.approx(init.velocities_rps[s], rel=1e-14, abs=1e-300)
+
+
+# --------------------------------------------------------------------------- the command modules
+
+def test_command_modules_register_every_command_and_old_imports_work():
+    import importlib
+    cli_main = importlib.import_module("gaitladder.cli.main")
+    from gaitladder.cli.main import (EXIT_OK, Ui, _int_at_least, _model_number, add_out_argument,  # noqa: F401
+                                     add_timing_argument, subcommand)
+    from gaitladder.cli.registry import SUBCOMMANDS
+    cli_main.build_parser()
+    assert list(SUBCOMMANDS) == ["describe", "equations", "simulate", "reference", "fit", "reproduce", "markers",
+                                 "export", "animate", "report"]
+    assert {SUBCOMMANDS[c].run.__module__ for c in SUBCOMMANDS} == {f"gaitladder.cli.{m}"
+                                                                   for m in cli_main.COMMAND_MODULES}
+    assert _model_number("M4") == 4 and _int_at_least("workers", 1)("3") == 3
+
+
+def test_describe_sheet_lives_in_the_library():
+    from gaitladder.model.anthropometry import winter_anthropometry
+    from gaitladder.model.description import build_model
+    from gaitladder.products.describe import contralateral_leg, description_lines, segment_length_m
+    m3, m5 = build_model(3, mass_kg=80.0, height_m=1.8), build_model(5, mass_kg=80.0, height_m=1.8)
+    a = winter_anthropometry(mass_kg=80.0, height_m=1.8)
+    shank = m3.segment("stance_shank")
+    assert segment_length_m(m3, shank) == pytest.approx(a.segments["shank"].length_m)
+    assert contralateral_leg(m3, a)["contralateral_leg"] == "lumped_into_hat"
+    assert contralateral_leg(m5, a)["contralateral_leg"] == "swing_leg"
+    leg = a.segments["foot"].mass_kg + a.segments["shank"].mass_kg + a.segments["thigh"].mass_kg
+    assert f"({leg:.3f} kg)" in contralateral_leg(m3, a)["text"]
+    lines = description_lines(m3, number=3, title="t", subject_said="s")
+    assert lines[0] == "Model 3 (model3): t" and any(ln.startswith("  stance_shank ") for ln in lines)

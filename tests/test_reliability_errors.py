@@ -44,7 +44,8 @@ def test_every_input_error_is_one_InputError():
     assert issubclass(errors.InputError, ValueError)  # callers catching ValueError keep working
     assert errors.UserError is errors.InputError
     import gaitladder.reference.gait_table as gt
-    assert not hasattr(gt, "ReferenceError")  # no longer shadows the builtin
+    assert "ReferenceError" not in vars(gt)  # no longer shadows the builtin ...
+    assert gt.ReferenceError is errors.GaitTableError  # ... while the old import still works
 
 
 # --------------------------------------------------------------------------- bugs are not the user's fault

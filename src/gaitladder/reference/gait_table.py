@@ -51,6 +51,14 @@ _MOMENT_COLUMN = {"hip_flexion": "hip_extensor_moment_Nm_per_kg", "knee_flexion"
                   "ankle_dorsiflexion": "ankle_plantarflexor_moment_Nm_per_kg"}
 
 
+def __getattr__(name):
+    # The former name of GaitTableError, for modules not yet updated; looked up lazily so it never shadows the
+    # builtin ReferenceError inside this module.
+    if name == "ReferenceError":
+        return GaitTableError
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
 @dataclass(frozen=True)
 class GaitTable:
     """One stride of gait curves.
@@ -143,15 +151,16 @@ def parse_gait_table(lines, *, source: str, stride_time_s: float) -> GaitTable:
             except ValueError:
                 raise GaitTableError(f"reference {source} line {i}: {h} = {v!r} is not a number; "
                                      "give numbers (empty for unknown)") from None
-            if h != "percent_stride" and math.isfinite(data[h][-1]):  # NaN (unknown) is judged per column below
-                _column_range(h).check(data[h][-1], where=f"reference {source} line {i}: {h}: ")
+            bound = _column_range(h)
+            if bound is not None and math.isfinite(data[h][-1]):  # NaN (unknown) is judged per column below
+                bound.check(data[h][-1], where=f"reference {source} line {i}: {h}: ")
     cols = {h: np.asarray(v, dtype=float) for h, v in data.items()}
     _validate(cols, source, stride_time_s)
     return GaitTable(source=source, columns=cols, stride_time_s=float(stride_time_s))
 
 
 def _column_range(column: str):
-    """The plausible range (:mod:`gaitladder.storage.limits`) of a gait-table column's values."""
+    """The plausible range (:mod:`gaitladder.storage.limits`) of a gait-table column's values (None: unchecked)."""
     from gaitladder.storage import limits
     if column.endswith("_sd_deg"):
         return limits.GAIT_ANGLE_SD_DEG
@@ -159,7 +168,11 @@ def _column_range(column: str):
         return limits.GAIT_ANGLE_DEG
     if "_N_per_kg" in column:
         return limits.GRF_N_PER_KG
-    return limits.MOMENT_NM_PER_KG
+    if "_moment_Nm_per_kg" in column:
+        return limits.MOMENT_NM_PER_KG
+    if column.endswith("_m"):
+        return limits.GROUND_POSITION_M
+    return None
 
 
 def _validate(cols, source, stride_time_s):

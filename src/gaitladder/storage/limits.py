@@ -107,9 +107,11 @@ GAIT_ANGLE_DEG = Range("joint angle", "deg", -180.0, 180.0, "35 (deg)")
 GAIT_ANGLE_SD_DEG = Range("joint angle SD", "deg", 0.0, 90.0, "5 (deg)")
 GRF_N_PER_KG = Range("ground reaction force", "N/kg", -50.0, 50.0, "9.8 (N/kg)")
 """About five body weights either way."""
+GROUND_POSITION_M = Range("position on the ground", "m", -10.0, 10.0, "0.12 (m)")
+"""A horizontal position in a gait table (e.g. a centre of pressure), m."""
 MOMENT_NM_PER_KG = Range("joint moment", "N*m/kg", -20.0, 20.0, "0.9 (N*m/kg)")
 
 __all__ = ["Range", "BODY_MASS_KG", "BODY_HEIGHT_M", "DURATION_S", "MOMENT_NODES", "STARTS", "SEED", "MAX_ITER", "MOMENT_WEIGHT",
            "DIGITS", "FRAME_RATE_FPS", "SLOWDOWN", "PLAYBACK_FPS", "ANIMATION_FRAMES", "CUTOFF_HZ", "STRIDE_INDEX", "STRIDE_TIME_S",
            "SEGMENT_ANGLE_DEG", "SEGMENT_RATE_DPS", "JOINT_MOMENT_NM", "GAIT_ANGLE_DEG", "GAIT_ANGLE_SD_DEG",
-           "GRF_N_PER_KG", "MOMENT_NM_PER_KG"]
+           "GRF_N_PER_KG", "GROUND_POSITION_M", "MOMENT_NM_PER_KG"]
