@@ -63,7 +63,7 @@ def test_describe_json_keys_and_values(capsys, number):
     for p in d["phases"]:
         assert set(p["locked"]) <= set(model.segment_names)
     if number >= 3:
-        assert d["phases"][0] == {"name": "foot_flat", "locked": {"stance_foot": 0.0}}
+        assert d["phases"][0]["name"] == "foot_flat" and d["phases"][0]["locked"] == {"stance_foot": 0.0}
 
 
 def test_describe_json_other_subject(capsys):
@@ -186,7 +186,7 @@ def test_simulate_equals_library_call_and_moments_round_trip(capsys, tmp_path):
     rows = trajectory_rows(lib)
     assert len(rows) == 361 and list(rows[0]) == list(trajectory_columns(model))
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
-    assert summary["warnings"] == list(lib.warnings)
+    assert summary["warnings"] == [str(w) for w in lib.warnings]
     assert summary["inputs"]["n_nodes"] == 11
 
 

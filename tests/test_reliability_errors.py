@@ -157,3 +157,19 @@ def test_binary_marker_file_names_the_file(capsys, tmp_path):
     line = one_line(*run(capsys, "markers", src, "--out", tmp_path / "t.csv"), "walk.trc")
     assert "codec" not in line
     assert sorted(os.listdir(tmp_path)) == ["walk.trc"]
+
+
+@pytest.mark.parametrize("how", ["raises", "reports"])
+def test_integrator_failure_is_input_either_way(capsys, tmp_path, monkeypatch, how):
+    """The integrator giving up is the inputs' fault, whether the simulator raises or reports it in its result."""
+    import types
+    import gaitladder.simulation.simulator as sim
+
+    def failing(*a, **k):
+        if how == "raises":
+            raise RuntimeError("integration failed in phase foot_flat: too much work")
+        return types.SimpleNamespace(success=False, message="too much work at t = 0.1 s")
+    monkeypatch.setattr(sim, "simulate", failing)
+    one_line(*run(capsys, "simulate", "--model", "3", "--zero-moments", "--out", tmp_path / "o"),
+             "simulation failed", "too much work")
+    assert os.listdir(tmp_path) == []

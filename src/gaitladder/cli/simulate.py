@@ -85,10 +85,15 @@ def run_simulate(args, ui: Ui) -> int:
 def _simulate(model, moments, initial, duration, phase):
     from gaitladder.simulation.simulator import simulate
     try:
-        return simulate(model, moments=moments, initial=initial, duration_s=duration, phase=phase)
+        result = simulate(model, moments=moments, initial=initial, duration_s=duration, phase=phase)
     except RuntimeError as exc:  # the integrator gave up: the inputs drive the model somewhere unphysical
-        raise InputError(f"simulation failed: {' '.join(str(exc).split())}; check the moments and initial state "
-                         "(units N*m, deg, deg/s)") from None
+        message = str(exc)
+    else:
+        if getattr(result, "success", True):
+            return result
+        message = str(getattr(result, "message", "") or "the integrator stopped early")
+    raise InputError(f"simulation failed: {' '.join(message.split())}; check the moments and initial state "
+                     "(units N*m, deg, deg/s)")
 
 
 def _write(result, out, extra, ui: Ui) -> None:

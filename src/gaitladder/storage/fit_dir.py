@@ -61,7 +61,7 @@ def fit_summary(result: FitResult, *, extra: dict | None = None) -> dict:
         "iterations": result.iterations, "wall_time_s": result.wall_time_s,
         "resim_max_deviation_deg": result.resim_max_deviation_deg,
         "switch_time_s": result.switch_time_s, "heel_rise_time_s": result.heel_rise_time_s,
-        "start_costs": list(result.start_costs), "warnings": list(result.warnings),
+        "start_costs": list(result.start_costs), "warnings": [str(w) for w in result.warnings],
         "options": asdict(result.options), "versions": versions(),
         "description": m.to_dict(),
     }
@@ -171,11 +171,16 @@ def resimulate(loaded: LoadedFit):
     """
     from gaitladder.simulation.simulator import simulate
     try:
-        return simulate(loaded.model, moments=loaded.moments, initial=loaded.initial, duration_s=loaded.duration_s,
-                        phase=loaded.phase_held)
-    except RuntimeError as exc:
-        raise UserError(f"re-simulating {loaded.directory} failed: {' '.join(str(exc).split())}; re-run "
-                        "'gaitladder fit'") from None
+        result = simulate(loaded.model, moments=loaded.moments, initial=loaded.initial,
+                          duration_s=loaded.duration_s, phase=loaded.phase_held)
+    except RuntimeError as exc:  # the integrator gave up (a simulator that raises)
+        message = str(exc)
+    else:
+        if getattr(result, "success", True):  # a simulator that reports failure in its result
+            return result
+        message = str(getattr(result, "message", "") or "the integrator stopped early")
+    raise UserError(f"re-simulating {loaded.directory} failed: {' '.join(message.split())}; re-run "
+                    "'gaitladder fit'")
 
 
 def fit_reference(loaded: LoadedFit, *, warn=None):

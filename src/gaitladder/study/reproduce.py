@@ -151,7 +151,7 @@ def _write_outputs(tmp: Path, fits, rows, found, m1_free, *, timing, seed, start
         "findings_reproduced": sum(f.reproduced for f in found), "findings": len(found),
         "table1_at_or_below_paper": sum(bool(r["at_or_below_paper"]) for r in rows),
         "table1_compared": sum(r["at_or_below_paper"] is not None for r in rows),
-        "warnings": {n: list(r.warnings) for n, r in fits.items()},
+        "warnings": {n: [str(w) for w in r.warnings] for n, r in fits.items()},
         "all_converged": complete,
         "converged": {n: bool(r.success) for n, r in fits.items()},
         "versions": versions(),
