@@ -170,6 +170,6 @@ def test_integrator_failure_is_input_either_way(capsys, tmp_path, monkeypatch, h
             raise RuntimeError("integration failed in phase foot_flat: too much work")
         return types.SimpleNamespace(success=False, message="too much work at t = 0.1 s")
     monkeypatch.setattr(sim, "simulate", failing)
-    one_line(*run(capsys, "simulate", "--model", "3", "--zero-moments", "--out", tmp_path / "o"),
+    one_line(*run(capsys, "-q", "simulate", "--model", "3", "--zero-moments", "--out", tmp_path / "o"),
              "simulation failed", "too much work")
     assert os.listdir(tmp_path) == []
