@@ -95,6 +95,18 @@ RUNNER = textwrap.dedent('''
             announce()
             time.sleep(60)
         g.model_reference = slow
+    elif patch == "raise":  # a command that shuts something down itself on an interrupt (e.g. a cluster)
+        from gaitladder.cli.main import subcommand
+        @subcommand("slow", help="test", arguments=lambda p: None, interrupts="raise")
+        def run_slow(args, ui):
+            try:
+                announce()
+                time.sleep(60)
+            except KeyboardInterrupt:
+                open("shut-down", "w").write("yes")
+                print("gaitladder: interrupted; resume later", file=sys.stderr)
+                return 130
+            return 0
     from gaitladder.cli.main import main
     sys.exit(main(argv))
 ''')
@@ -228,3 +240,11 @@ def test_interrupt_hooks_run_before_the_exit(tmp_path):
     _assert_stopped(code, err, latency, signal.SIGTERM)
     assert (tmp_path / "hook-ran").read_text() == "yes"
     assert os.listdir(tmp_path) == ["hook-ran"]
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_a_command_may_handle_the_interrupt_itself(tmp_path, sig):
+    proc = _start(tmp_path, "raise", "slow")
+    code, err, latency = _signal_at_marker(proc, sig)
+    assert code == 128 + sig and latency < 3.0, err
+    assert (tmp_path / "shut-down").read_text() == "yes" and "resume later" in err

@@ -73,7 +73,7 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--quiet", "-q", action="store_true", default=argparse.SUPPRESS,
                        help="silence notes and progress")
         cmd.add_arguments(p)
-        p.set_defaults(_run=cmd.run)
+        p.set_defaults(_run=cmd.run, _interrupts=cmd.interrupts)
     return parser
 
 
@@ -121,11 +121,23 @@ def _stop(signum: int) -> None:
 
 
 class _Interrupts:
-    """SIGINT/SIGTERM handling for one run of :func:`main` (main thread only); restores the previous on exit."""
+    """SIGINT/SIGTERM handling for one run of :func:`main` (main thread only); restores the previous on exit.
+
+    ``mode="exit"`` stops at once (:func:`_stop`); ``mode="raise"`` raises KeyboardInterrupt for the command to
+    handle, and records the signal in :attr:`received`.
+    """
+
+    def __init__(self, mode: str = "exit"):
+        self.mode = mode
+        self.received: int | None = None
 
     def __enter__(self):
         self._active = threading.current_thread() is threading.main_thread()
         if not self._active:
+            return self
+        if self.mode == "raise":
+            self._old = {sig: signal.signal(sig, self._raise) for sig in _SIGNAL_NAMES}
+            self._thread = None
             return self
         self._old = {sig: signal.signal(sig, self._handler) for sig in _SIGNAL_NAMES}
         self._read, self._write = os.pipe()
@@ -139,6 +151,11 @@ class _Interrupts:
     @staticmethod
     def _handler(signum, frame):
         _stop(signum)
+
+    def _raise(self, signum, frame):
+        if self.received is None:
+            self.received = signum
+            raise KeyboardInterrupt
 
     def _watch(self):
         # The C-level handler writes the signal number here at once, even while the main thread is in C code
@@ -156,9 +173,11 @@ class _Interrupts:
     def __exit__(self, *exc):
         if not self._active:
             return False
-        signal.set_wakeup_fd(self._old_fd)
         for sig, old in self._old.items():
             signal.signal(sig, old)
+        if self._thread is None:
+            return False
+        signal.set_wakeup_fd(self._old_fd)
         self._closing = True
         os.write(self._write, b"\0")
         self._thread.join(timeout=1.0)
@@ -224,8 +243,14 @@ def main(argv: list[str] | None = None) -> int:
               f"(see '{PROG} --help')", file=sys.stderr)
         return EXIT_USAGE
     ui = Ui(quiet=bool(args.quiet))
-    with _Interrupts():
-        return _run(args, ui)
+    interrupts = _Interrupts(getattr(args, "_interrupts", "exit"))
+    with interrupts:
+        code = _run(args, ui)
+    if interrupts.received is not None:  # a "raise" command handled the interrupt itself
+        from gaitladder.storage.atomic import remove_live_temporaries
+        remove_live_temporaries()
+        return 128 + interrupts.received
+    return code
 
 
 def _run(args, ui: Ui) -> int:
@@ -243,8 +268,8 @@ def _run(args, ui: Ui) -> int:
             return _report_bug(exc, args.command)
         print(f"{PROG}: error: {_one_line(exc, args.command)}", file=sys.stderr)
         return EXIT_USAGE
-    except KeyboardInterrupt:  # only where no handler could be installed (not the main thread)
-        print(f"{PROG}: stopped by SIGINT", file=sys.stderr)
+    except KeyboardInterrupt:  # a "raise" command that did not catch it, or no handler (not the main thread)
+        print(f"{PROG}: stopped by an interrupt; no output was half-written", file=sys.stderr)
         return 128 + signal.SIGINT
     except Exception as exc:  # noqa: BLE001 -- anything else is a bug, never the user's fault
         return _report_bug(exc, args.command)

@@ -53,16 +53,24 @@ class SubCommand:
     help: str
     add_arguments: Callable[[argparse.ArgumentParser], None]
     run: Callable[[argparse.Namespace, "Ui"], int]
+    interrupts: str = "exit"
+    """``"exit"``: SIGINT/SIGTERM end the process at once (temporaries removed, exit 130/143); ``"raise"``: they
+    raise KeyboardInterrupt in the handler's code, for commands that must shut something down themselves (a
+    cluster) -- the handler catches it, and the exit code is still 130/143."""
 
 
 SUBCOMMANDS: dict[str, SubCommand] = {}
 """Sub-commands in registration order (the order ``--help`` lists them)."""
 
 
-def subcommand(name: str, *, help: str, arguments: Callable[[argparse.ArgumentParser], None]):
-    """Register the decorated handler ``run(args, ui) -> int`` as sub-command ``name``."""
+def subcommand(name: str, *, help: str, arguments: Callable[[argparse.ArgumentParser], None],
+               interrupts: str = "exit"):
+    """Register the decorated handler ``run(args, ui) -> int`` as sub-command ``name`` (see :class:`SubCommand`)."""
+    if interrupts not in ("exit", "raise"):
+        raise ValueError(f"interrupts must be 'exit' or 'raise', got {interrupts!r}")
+
     def register(run):
-        SUBCOMMANDS[name] = SubCommand(name=name, help=help, add_arguments=arguments, run=run)
+        SUBCOMMANDS[name] = SubCommand(name=name, help=help, add_arguments=arguments, run=run, interrupts=interrupts)
         return run
     return register
 
