@@ -447,7 +447,7 @@ def test_command_modules_register_every_command_and_old_imports_work():
     assert list(SUBCOMMANDS)[:10] == ["describe", "equations", "simulate", "reference", "fit", "reproduce",
                                       "markers", "export", "animate", "report"]
     modules = {f"gaitladder.cli.{m}" for m in cli_main.COMMAND_MODULES}
-    assert {SUBCOMMANDS[c].run.__module__ for c in SUBCOMMANDS if c != "slow"} <= modules
+    assert {SUBCOMMANDS[c].run.__module__ for c in SUBCOMMANDS} <= modules
     assert _model_number("M4") == 4 and _int_at_least("workers", 1)("3") == 3
 
 
