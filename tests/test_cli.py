@@ -443,8 +443,9 @@ def test_command_modules_register_every_command_and_old_imports_work():
     from gaitladder.cli.main import (EXIT_OK, Ui, _int_at_least, _model_number, add_out_argument,  # noqa: F401
                                      add_timing_argument, subcommand)
     from gaitladder.cli.registry import SUBCOMMANDS
-    cli_main.build_parser()
-    assert list(SUBCOMMANDS)[:10] == ["describe", "equations", "simulate", "reference", "fit", "reproduce",
+    parser = cli_main.build_parser()
+    listed = [a for a in parser._subparsers._group_actions[0].choices]
+    assert listed[:10] == ["describe", "equations", "simulate", "reference", "fit", "reproduce",
                                       "markers", "export", "animate", "report"]
     modules = {f"gaitladder.cli.{m}" for m in cli_main.COMMAND_MODULES}
     assert {SUBCOMMANDS[c].run.__module__ for c in SUBCOMMANDS} <= modules

@@ -59,6 +59,12 @@ def load_commands() -> None:
         importlib.import_module(f"gaitladder.cli.{name}")
 
 
+def _in_help_order(commands):
+    """Commands in :data:`COMMAND_MODULES` order (then any registered elsewhere), whatever the import order was."""
+    rank = {f"gaitladder.cli.{m}": i for i, m in enumerate(COMMAND_MODULES)}
+    return sorted(commands, key=lambda c: rank.get(c.run.__module__, len(rank)))
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every registered sub-command."""
     load_commands()
@@ -67,7 +73,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"{PROG} {__version__}")
     parser.add_argument("--quiet", "-q", action="store_true", help="silence notes and progress")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
-    for cmd in SUBCOMMANDS.values():
+    for cmd in _in_help_order(SUBCOMMANDS.values()):
         p = sub.add_parser(cmd.name, help=cmd.help, description=cmd.help)
         # Also after the sub-command; SUPPRESS keeps an absent flag from overriding the top-level one.
         p.add_argument("--quiet", "-q", action="store_true", default=argparse.SUPPRESS,
