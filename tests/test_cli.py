@@ -186,7 +186,7 @@ def test_simulate_equals_library_call_and_moments_round_trip(capsys, tmp_path):
     rows = trajectory_rows(lib)
     assert len(rows) == 361 and list(rows[0]) == list(trajectory_columns(model))
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
-    assert summary["warnings"] == list(lib.warnings)
+    assert summary["warnings"] == [str(w) for w in lib.warnings]
     assert summary["inputs"]["n_nodes"] == 11
 
 

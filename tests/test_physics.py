@@ -232,7 +232,7 @@ def test_foot_flat_phase_holds_the_foot_for_the_whole_window(model_of, initial_o
     mtp_x = model.root_origin_m[0] + model.foot_contact.mtp_m[0]
     # The same moments raise the heel when allowed to; held flat, the COP passes the MTP and that is recorded.
     assert np.nanmax(res.cop_x_m) > mtp_x
-    assert any("COP leaves the foot" in w for w in res.warnings)
+    assert any("COP leaves the foot" in str(w) for w in res.warnings)
 
 
 def test_cached_derivation_equals_a_fresh_one(tmp_path, monkeypatch):

@@ -5,7 +5,8 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from gaitladder.simulation import simulator as sim
+from gaitladder.simulation import codegen
+from gaitladder.simulation.integrators import cvodes
 from gaitladder.dynamics.actuation import MomentSchedule
 from gaitladder.dynamics.lagrange import derive, ldl_solve
 from gaitladder.reference.gait_table import PAPER_DURATION_S
@@ -71,20 +72,25 @@ def test_zero_moment_energy_is_conserved_across_the_switch(model_of, initial_of)
     assert np.max(np.abs(e - e[0])) / abs(e[0]) < 1e-8
 
 
-def test_virtual_machine_fallback_gives_the_compiled_numbers(model_of, winter_schedule, monkeypatch):
-    """With compilation switched off the same equations run in CasADi's VM and give the same rows."""
+@pytest.mark.skipif(not codegen.compiler_available(), reason="no C compiler on PATH ($CC, default cc)")
+def test_compiled_and_virtual_machine_equations_agree(model_of, winter_schedule, monkeypatch):
+    """The C library and CasADi's VM evaluate the same rows (the compiled path is really taken)."""
     model = model_of(4)
     eq = derive(model, "heel_rise")
-    spline_p = sim._spline_parameters(winter_schedule(model))
-    native = sim._Runner(eq, 21, 1e-10, 1e-12)
-    monkeypatch.setenv(sim.NATIVE_ENV, "0")
-    vm = sim._Runner(eq, 21, 1e-10, 1e-12)
+    spline_p = cvodes._spline_parameters(winter_schedule(model))
+    native = cvodes._Runner(eq, 21, 1e-10, 1e-12)
+    assert native.sample_fn.class_name() == "External" and native.dae.class_name() == "External"
+    monkeypatch.setenv(codegen.NATIVE_ENV, "0")
+    vm = cvodes._Runner(eq, 21, 1e-10, 1e-12)
     assert vm.sample_fn.class_name() != "External"
     rng = np.random.default_rng(0)
     for t in (0.0, 0.05, 0.2, 0.36):
         y = rng.uniform(-1.0, 1.0, 2 * eq.n)
         a, b = native.sample(t, y, spline_p), vm.sample(t, y, spline_p)
         np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-9)
+    ys_native = native.integrate(0.0, y, spline_p, (0.5, 1.0), 0.1, "heel_rise")
+    ys_vm = vm.integrate(0.0, y, spline_p, (0.5, 1.0), 0.1, "heel_rise")
+    np.testing.assert_allclose(ys_native, ys_vm, rtol=0, atol=1e-9)
 
 
 def test_bad_tolerance_is_refused(model_of, initial_of):

@@ -463,11 +463,10 @@ def run_simulate(args, ui: Ui) -> int:
     if said:
         ui.note(said)
     ui.progress(f"simulating {model.name} for {args.duration:g} s")
-    try:
-        result = simulate(model, moments=moments, initial=initial, duration_s=args.duration, phase=phase)
-    except RuntimeError as exc:  # the integrator gave up: the inputs drive the model somewhere unphysical
-        raise UserError(f"simulation failed: {' '.join(str(exc).split())}; check the moments and initial state "
-                        "(units N*m, deg, deg/s)") from None
+    result = simulate(model, moments=moments, initial=initial, duration_s=args.duration, phase=phase)
+    if not result.success:  # the integrator gave up: the inputs drive the model somewhere unphysical
+        raise UserError(f"simulation failed: {' '.join(result.message.split())}; check the moments and initial "
+                        "state (units N*m, deg, deg/s)")
     mass, height, subject_said = subject(args)
     extra = {
         "subject": subject_said,
@@ -654,12 +653,12 @@ def _load_fit(directory):
 def _resimulate(loaded):
     """The plain simulator's run of a loaded fit: its moments from its initial state, its phase held (or not)."""
     from gaitladder.simulation.simulator import simulate
-    try:
-        return simulate(loaded.model, moments=loaded.moments, initial=loaded.initial, duration_s=loaded.duration_s,
-                        phase=loaded.phase_held)
-    except RuntimeError as exc:  # the integrator gave up: the fit directory's files were edited into nonsense
-        raise UserError(f"re-simulating {loaded.directory} failed: {' '.join(str(exc).split())}; re-run "
-                        "'gaitladder fit'") from None
+    result = simulate(loaded.model, moments=loaded.moments, initial=loaded.initial, duration_s=loaded.duration_s,
+                      phase=loaded.phase_held)
+    if not result.success:  # the integrator gave up: the fit directory's files were edited into nonsense
+        raise UserError(f"re-simulating {loaded.directory} failed: {' '.join(result.message.split())}; re-run "
+                        "'gaitladder fit'")
+    return result
 
 
 def _fit_reference(loaded, ui: Ui):

@@ -835,7 +835,7 @@ def _trial_cost(model, reference, opts, phases, nodes_nm, initial) -> float:
                        phase=phases[0] if len(phases) == 1 else None, rtol=1e-6, atol=1e-8)
     except (RuntimeError, ValueError):
         return math.inf
-    if sim.t_s.size != reference.t_s.size or not np.all(np.isfinite(sim.angles_rad)):
+    if not sim.success or sim.t_s.size != reference.t_s.size or not np.all(np.isfinite(sim.angles_rad)):
         return math.inf
     return tracking_cost(sim, reference, options=opts)
 
@@ -892,7 +892,9 @@ def _finish(model, reference, opts, phases, sol: _Solution, wall, phase_held) ->
                              nodes_nm=sol.nodes_nm)
     sim = simulate(model, moments=moments, initial=sol.initial, duration_s=reference.duration_s,
                    phase=phase_held)
-    warnings = list(sim.warnings)
+    if not sim.success:
+        raise RuntimeError(sim.message)  # as before simulate reported failure as a status
+    warnings = [str(w) for w in sim.warnings]
     resim = CubicSpline(sim.t_s, sim.angles_rad, axis=0)(sol.t_s)
     deviation = float(np.max(np.abs(resim - sol.angles_rad)) * DEG_PER_RAD)
     if deviation > RESIM_TOLERANCE_DEG:

@@ -707,7 +707,7 @@ def summary_dict(result, *, extra: Mapping | None = None) -> dict:
         "events": [{"name": e.name, "time_s": e.time_s, "from_phase": e.from_phase, "to_phase": e.to_phase}
                    for e in result.events],
         "heel_rise_time_s": result.heel_rise_time_s(),
-        "warnings": list(result.warnings),
+        "warnings": [str(w) for w in result.warnings],
         "integrator": {"method": result.method, "rtol": result.rtol, "atol": result.atol},
         "versions": versions(),
     }

@@ -1,0 +1,30 @@
+"""The integrators behind :func:`gaitladder.simulation.simulate`, one module each, all with the :class:`Integrator` signature."""
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+
+from gaitladder.simulation.result import Run
+
+
+class Integrator(Protocol):
+    """``run(model, eq, y0, moments, t_samples, *, follow, rtol, atol, method) -> Run``.
+
+    Integrate from ``y0`` (2n,) of the phase of ``eq`` at ``t_samples[0]`` to
+    ``t_samples[-1]`` (s), following the model's transitions when ``follow``;
+    report states at ``t_samples``, the events, and the status. Integration
+    failure is a status, not an exception.
+    """
+
+    def __call__(self, model, eq, y0: np.ndarray, moments, t_samples: np.ndarray, *, follow: bool,
+                 rtol: float, atol: float, method: str) -> Run: ...
+
+
+def integrator_for(method: str) -> Integrator:
+    """``"cvodes"`` -> the compiled CVODES path; any other name -> ``solve_ivp`` with that method."""
+    if method == "cvodes":
+        from gaitladder.simulation.integrators.cvodes import run
+    else:
+        from gaitladder.simulation.integrators.scipy_ivp import run
+    return run

@@ -1,0 +1,220 @@
+"""The result of a simulation: its sampled trajectories, events, status and warnings, and their assembly from integrator pieces."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+import weakref
+
+import casadi as ca
+import numpy as np
+
+from gaitladder.conventions import DEG_PER_RAD
+from gaitladder.dynamics.lagrange import OUTPUT_NAMES
+from gaitladder.model.description import ModelDescription
+from gaitladder.simulation.events import ground_height_m, world_point
+from gaitladder.simulation.warnings import physical_warnings
+
+SAMPLE_INTERVAL_S = 0.001
+"""Output sampling interval (s): trajectories are reported every 1 ms, end points included."""
+
+STATUS_FINISHED, STATUS_STOPPED, STATUS_FAILED = 0, 1, -1
+"""``SimulationResult.status`` values, as ``scipy.integrate.solve_ivp``'s."""
+
+
+@dataclass(frozen=True)
+class Event:
+    """A phase switch: its name, time (s), and the phases before and after."""
+
+    name: str
+    time_s: float
+    from_phase: str
+    to_phase: str
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """A forward simulation sampled every ``SAMPLE_INTERVAL_S``.
+
+    Attributes
+    ----------
+    model : ModelDescription
+    t_s : ndarray, shape (N,)
+    angles_rad, velocities_rps, accelerations_rps2 : ndarray, shape (N, S)
+        Every segment (locked ones included), in ``model.segment_names`` order.
+    moments_nm : ndarray, shape (N, m)
+        In ``model.moment_joints`` order.
+    grf_n : ndarray, shape (N, 2)
+        Ground reaction force on the body (x, y), N.
+    cop_x_m : ndarray, shape (N,)
+        Centre of pressure on the ground, m (NaN where the vertical GRF is ~0).
+    com_m : ndarray, shape (N, 2)
+        Whole-body centre of mass, m.
+    kinetic_energy_j, potential_energy_j : ndarray, shape (N,)
+    phase : tuple of str, length N
+    events : tuple of Event
+    warnings : tuple of SimWarning
+        Physical warnings; ``str(w)`` is the printed line.
+    rtol, atol : float
+        Integrator tolerances.
+    method : str
+        ``"cvodes"`` or the ``solve_ivp`` method.
+    status : int
+        0: the whole duration was integrated; 1: stopped early by a terminal
+        event; -1: integration failed (the samples stop where it failed).
+    message : str
+        Why the integration ended.
+    """
+
+    model: ModelDescription
+    t_s: np.ndarray
+    angles_rad: np.ndarray
+    velocities_rps: np.ndarray
+    accelerations_rps2: np.ndarray
+    moments_nm: np.ndarray
+    grf_n: np.ndarray
+    cop_x_m: np.ndarray
+    com_m: np.ndarray
+    kinetic_energy_j: np.ndarray
+    potential_energy_j: np.ndarray
+    phase: tuple
+    events: tuple
+    warnings: tuple
+    rtol: float
+    atol: float
+    method: str
+    status: int = STATUS_FINISHED
+    message: str = "the end of the duration was reached"
+
+    @property
+    def success(self) -> bool:
+        """True unless the integration failed (``status >= 0``, as ``solve_ivp``)."""
+        return self.status >= 0
+
+    @property
+    def body_weight_n(self) -> float:
+        return self.model.total_mass_kg * self.model.gravity_mps2
+
+    def angle_deg(self, segment: str) -> np.ndarray:
+        return self.angles_rad[:, self.model.segment_names.index(segment)] * DEG_PER_RAD
+
+    def heel_rise_time_s(self) -> float | None:
+        for e in self.events:
+            if e.to_phase == "heel_rise":
+                return e.time_s
+        return None
+
+
+@dataclass(frozen=True)
+class Piece:
+    """The samples of one phase from an integrator.
+
+    Attributes
+    ----------
+    eq : PhaseEquations
+    t_s : (N,) s
+    states : (N, 2n) rad, rad/s
+    rows : (R, N) or None
+        The compiled runner's sample rows (switch, q'', outputs, angles, moments); None to evaluate here.
+    """
+
+    eq: object
+    t_s: np.ndarray
+    states: np.ndarray
+    rows: np.ndarray | None
+
+
+@dataclass(frozen=True)
+class Run:
+    """What an integrator returns: pieces, events, and how it ended (status and message as in SimulationResult)."""
+
+    pieces: tuple
+    events: tuple
+    status: int
+    message: str
+
+
+def sample_times(duration_s: float) -> np.ndarray:
+    """Sample times (s): every ``SAMPLE_INTERVAL_S`` from 0, and ``duration_s`` itself."""
+    n = int(math.floor(duration_s / SAMPLE_INTERVAL_S + 1e-9))
+    t = np.arange(n + 1) * SAMPLE_INTERVAL_S
+    if duration_s - t[-1] > 1e-12:
+        t = np.append(t, duration_s)
+    return t
+
+
+def _piece_rows(piece: Piece, moments, n_segments: int):
+    """q'' (N, n), outputs (N, 7), angles (N, S), moments (N, m) of a piece."""
+    eq, tt, n = piece.eq, piece.t_s, piece.eq.n
+    q, qd = piece.states[:, :n], piece.states[:, n:]
+    if piece.rows is None:  # the scipy path: evaluate here
+        tau = moments(tt)
+        qdd = np.asarray(eq.accel_fn.map(tt.size)(q.T, qd.T, tau.T)).T
+        out = np.asarray(eq.outputs_fn.map(tt.size)(q.T, qd.T, qdd.T)).T
+        ang = np.asarray(eq.angles_fn.map(tt.size)(q.T)).T
+        return qdd, out, ang, tau
+    r = piece.rows  # rows of the compiled runner: switch, qdd, outputs, angles, moments
+    return r[1:1 + n].T, r[1 + n:8 + n].T, r[8 + n:8 + n + n_segments].T, r[8 + n + n_segments:].T
+
+
+def _heel_heights(piece: Piece, model) -> np.ndarray:
+    """World height (m) of the stance heel at the piece's samples (the ground where the foot is locked)."""
+    fc = model.foot_contact
+    if fc is None or fc.segment in model.phase(piece.eq.phase).locked_rad:
+        return np.full(piece.t_s.size, ground_height_m(model))
+    fn = _heel_fn(piece.eq)
+    return np.asarray(fn.map(piece.t_s.size)(piece.states[:, :piece.eq.n].T)).ravel()
+
+
+_HEEL_FNS: dict = {}
+
+
+def _heel_fn(eq) -> ca.Function:
+    """``q -> heel y`` (m) for ``eq``, kept as long as ``eq`` lives."""
+    hit = _HEEL_FNS.get(id(eq))
+    if hit is not None and hit[0]() is eq:
+        return hit[1]
+    q = ca.SX.sym("q", eq.n)
+    fc = eq.model.foot_contact
+    fn = ca.Function("heel_y", [q], [world_point(eq, q, fc.segment, fc.heel_m)[1]])
+    for k in [k for k, (ref, _) in _HEEL_FNS.items() if ref() is None]:
+        del _HEEL_FNS[k]
+    _HEEL_FNS[id(eq)] = (weakref.ref(eq), fn)
+    return fn
+
+
+def assemble(model, run: Run, moments, rtol, atol, method) -> SimulationResult:
+    """The :class:`SimulationResult` of an integrator's :class:`Run`: every segment, GRF, COP, energies, warnings."""
+    names = model.segment_names
+    m, s = len(model.moment_joints), len(names)
+    rows = {"t": [np.empty(0)], "ang": [np.empty((0, s))], "vel": [np.empty((0, s))], "acc": [np.empty((0, s))],
+            "tau": [np.empty((0, m))], "out": [np.empty((0, len(OUTPUT_NAMES)))], "heel": [np.empty(0)]}
+    phases = []
+    for piece in run.pieces:
+        if piece.t_s.size == 0:
+            continue
+        eq, n = piece.eq, piece.eq.n
+        qdd, out, ang, tau = _piece_rows(piece, moments, s)
+        vel = np.zeros((piece.t_s.size, s))
+        acc = np.zeros_like(vel)
+        for j, name in enumerate(names):
+            if name in eq.coordinates:
+                i = eq.coordinates.index(name)
+                vel[:, j], acc[:, j] = piece.states[:, n + i], qdd[:, i]
+        for key, value in (("t", piece.t_s), ("ang", ang), ("vel", vel), ("acc", acc), ("tau", tau),
+                           ("out", out), ("heel", _heel_heights(piece, model))):
+            rows[key].append(value)
+        phases += [eq.phase] * piece.t_s.size
+    cat = {k: np.concatenate(v) for k, v in rows.items()}
+    out = cat["out"]
+    grf = out[:, 0:2]
+    bw = model.total_mass_kg * model.gravity_mps2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cop = np.where(np.abs(grf[:, 1]) > 1e-6 * bw, out[:, 2] / grf[:, 1], np.nan) + model.root_origin_m[0]
+    warnings = physical_warnings(model, cat["t"], grf, cop, phases, cat["ang"],
+                                 cat["heel"] if model.foot_contact is not None else None)
+    return SimulationResult(
+        model=model, t_s=cat["t"], angles_rad=cat["ang"], velocities_rps=cat["vel"],
+        accelerations_rps2=cat["acc"], moments_nm=cat["tau"], grf_n=grf, cop_x_m=cop,
+        com_m=out[:, 3:5], kinetic_energy_j=out[:, 5], potential_energy_j=out[:, 6],
+        phase=tuple(phases), events=tuple(run.events), warnings=warnings,
+        rtol=rtol, atol=atol, method=method, status=run.status, message=run.message)

@@ -1,0 +1,88 @@
+"""Simulation state: the initial state, the state vector of a phase, and the reset map applied at a transition."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Mapping
+
+import numpy as np
+
+from gaitladder.conventions import DEG_PER_RAD
+
+
+@dataclass(frozen=True)
+class InitialState:
+    """Initial angles (rad) and angular velocities (rad/s) of the free segments of the starting phase."""
+
+    angles_rad: Mapping[str, float]
+    velocities_rps: Mapping[str, float]
+
+    @classmethod
+    def from_degrees(cls, values: Mapping[str, float]) -> "InitialState":
+        """From ``{"<segment>_deg": ..., "<segment>_dps": ...}`` (the ``initial_state.json`` format)."""
+        ang = {k[:-4]: v / DEG_PER_RAD for k, v in values.items() if k.endswith("_deg")}
+        vel = {k[:-4]: v / DEG_PER_RAD for k, v in values.items() if k.endswith("_dps")}
+        return cls(angles_rad=ang, velocities_rps=vel)
+
+    def to_degrees(self) -> dict:
+        out = {}
+        for k, v in self.angles_rad.items():
+            out[f"{k}_deg"] = v * DEG_PER_RAD
+            out[f"{k}_dps"] = self.velocities_rps[k] * DEG_PER_RAD
+        return out
+
+
+def initial_vector(eq, initial: InitialState) -> np.ndarray:
+    """The state ``y = (q, q')`` (2n,), rad and rad/s, of ``initial`` in the coordinate order of ``eq``.
+
+    Raises ValueError naming the missing, extra or non-finite entries.
+    """
+    missing = [s for s in eq.coordinates if s not in initial.angles_rad or s not in initial.velocities_rps]
+    if missing:
+        raise ValueError(f"initial state lacks the angle or velocity of {', '.join(missing)} "
+                         f"(model {eq.model.name}, phase {eq.phase} needs {', '.join(eq.coordinates)})")
+    extra = sorted(set(initial.angles_rad) - set(eq.coordinates))
+    if extra:
+        raise ValueError(f"initial state names {', '.join(extra)}, which are not free in phase {eq.phase} "
+                         f"of {eq.model.name}; free segments are {', '.join(eq.coordinates)}")
+    q = [initial.angles_rad[s] for s in eq.coordinates]
+    qd = [initial.velocities_rps[s] for s in eq.coordinates]
+    y = np.array(q + qd, dtype=float)
+    if not np.all(np.isfinite(y)):
+        raise ValueError("initial state contains NaN or infinite values")
+    return y
+
+
+def check_resets(model, *, follow: bool) -> None:
+    """Refuse (ValueError) a description whose transitions this simulator cannot cross.
+
+    Only ``reset="continuous"`` is implemented. An ``"impact"`` reset (a rigid
+    impact: generalised momentum balance ``M (q'+ - q'-) = J^T P`` with the new
+    contact's Jacobian ``J`` and ``J q'+ = 0``) is accepted by the description
+    but not simulated yet.
+    """
+    if not follow:
+        return
+    for t in model.transitions:
+        if t.reset != "continuous":
+            raise ValueError(f"transition {t.from_phase} -> {t.to_phase} of {model.name} has reset {t.reset!r}, "
+                             "which the simulator does not implement yet; use reset='continuous' or hold one "
+                             "phase with phase=...")
+
+
+def reset(transition, old_eq, new_eq, y) -> np.ndarray:
+    """The state (2n_new,) just after ``transition`` from the state ``y`` (2n_old,) of ``old_eq`` just before it.
+
+    ``"continuous"``: every coordinate keeps its angle and rate; a segment
+    freed by the transition starts at its locked angle, at rest, so no
+    impulse acts and the energy is continuous.
+    """
+    if transition.reset != "continuous":
+        raise ValueError(f"reset {transition.reset!r} is not implemented (see check_resets)")
+    locked = old_eq.model.phase(old_eq.phase).locked_rad
+    n = old_eq.n
+    q = dict(zip(old_eq.coordinates, y[:n]))
+    qd = dict(zip(old_eq.coordinates, y[n:]))
+    for s in new_eq.coordinates:
+        if s not in q:
+            q[s], qd[s] = locked[s], 0.0
+    return np.array([q[s] for s in new_eq.coordinates] + [qd[s] for s in new_eq.coordinates])
