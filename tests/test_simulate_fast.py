@@ -77,7 +77,7 @@ def test_compiled_and_virtual_machine_equations_agree(model_of, winter_schedule,
     """The C library and CasADi's VM evaluate the same rows (the compiled path is really taken)."""
     model = model_of(4)
     eq = derive(model, "heel_rise")
-    spline_p = cvodes._spline_parameters(winter_schedule(model))
+    spline_p = np.concatenate([cvodes._spline_parameters(winter_schedule(model)), eq.params])
     native = cvodes._Runner(eq, 21, 1e-10, 1e-12)
     assert native.sample_fn.class_name() == "External" and native.dae.class_name() == "External"
     monkeypatch.setenv(codegen.NATIVE_ENV, "0")

@@ -47,9 +47,21 @@ class EventSpec:
         return self.check(model, transition)
 
 
+def mtp_landmark(model) -> str | None:
+    """The landmark of the foot segment at ``foot_contact.mtp_m``, or None."""
+    fc = model.foot_contact
+    seg = next((s for s in model.segments if s.name == fc.segment), None)
+    if seg is None:
+        return None
+    return next((k for k, v in seg.points_m.items() if tuple(v) == tuple(fc.mtp_m)), None)
+
+
 def _needs_foot_contact(model, transition):
     if model.foot_contact is None:
         return "this event needs foot_contact (the sole's heel and MTP landmarks)"
+    if mtp_landmark(model) is None:
+        return (f"foot_contact.mtp_m {tuple(model.foot_contact.mtp_m)} must be a landmark (points_m) of "
+                f"segment {model.foot_contact.segment!r}")
     return None
 
 
@@ -94,7 +106,7 @@ EVENTS: dict[str, EventSpec] = {
         switching=("g = M_cop - (x_mtp - x_root) * F_y (N*m): the ground's moment about the root origin minus "
                    "that of the vertical GRF acting at the MTP; g = (x_cop - x_mtp) * F_y > 0 once the COP "
                    "is ahead of the MTP"),
-        needs="foot_contact (the stance foot's heel and MTP landmarks)",
+        needs="foot_contact (the stance foot's heel and MTP), its MTP a landmark of the foot",
         check=_needs_foot_contact),
     HEEL_STRIKE: EventSpec(
         name=HEEL_STRIKE,

@@ -3,13 +3,15 @@
 Each event of :mod:`gaitladder.model.events` fires on the upward zero
 crossing of its switching function ``g``. :func:`switching_expression` builds
 ``g`` for one phase's equations from symbolic (SX or MX) ``q``, ``q'``,
-``q''``; :func:`switching_function` wraps it as ``(q, qd, tau) -> g``.
+``q''`` -- with the subject's numbers bound in, or, given the parameter vector
+``p``, as a function of ``p`` shared by every subject of the structure;
+:func:`switching_function` wraps it as ``(q, qd, tau) -> g``.
 """
 from __future__ import annotations
 
 import casadi as ca
 
-from gaitladder.model.events import COP_REACHES_MTP, HEEL_STRIKE, TOE_OFF, new_contact
+from gaitladder.model.events import COP_REACHES_MTP, HEEL_STRIKE, TOE_OFF, mtp_landmark, new_contact
 
 
 def ground_height_m(model) -> float:
@@ -18,7 +20,7 @@ def ground_height_m(model) -> float:
 
 
 def world_point(eq, q, segment: str, local_m):
-    """World position (2,) in m of the point ``local_m`` (m, the segment's local frame) of ``segment``.
+    """World position (2,) in m of the point ``local_m`` (m, the segment's local frame) of ``segment`` (subject bound).
 
     ``joint + R(angle) @ local`` (see :mod:`gaitladder.conventions`), with the
     joint's position and the segment angle from ``eq``.
@@ -31,35 +33,52 @@ def world_point(eq, q, segment: str, local_m):
     return ca.vertcat(joint[0] + c * x - s * y, joint[1] + s * x + c * y)
 
 
-def _landmark(eq, q, segment: str, point: str):
-    return eq.points_fn(q)[:, eq.point_names.index(f"{segment}.{point}")]
+class _Kinematics:
+    """The outputs, points and numbers of ``eq``: bound to its subject (``p`` None) or as functions of ``p``."""
+
+    def __init__(self, eq, p):
+        self.eq, self.p = eq, p
+
+    def outputs(self, q, qd, qdd):
+        return self.eq.outputs_fn(q, qd, qdd) if self.p is None else self.eq.outputs_p(q, qd, qdd, self.p)
+
+    def landmark(self, q, segment, point):
+        pts = self.eq.points_fn(q) if self.p is None else self.eq.points_p(q, self.p)
+        return pts[:, self.eq.point_names.index(f"{segment}.{point}")]
+
+    def number(self, name: str, bound: float):
+        """A description number by parameter name: ``bound`` for the bound subject, else ``p``'s entry (0 if absent)."""
+        if self.p is None:
+            return bound
+        names = self.eq.parameter_names
+        return self.p[names.index(name)] if name in names else 0.0  # absent: a structural zero
 
 
-def _cop_reaches_mtp(eq, transition, q, qd, qdd):
+def _cop_reaches_mtp(kin, transition, q, qd, qdd):
     """``M_cop - (x_mtp - x_root) F_y`` (N*m): ``(x_cop - x_mtp) F_y``, > 0 once the COP is ahead of the MTP."""
-    model = eq.model
-    fc = model.foot_contact
-    out = eq.outputs_fn(q, qd, qdd)
-    mtp_name = next((k for k, v in model.segment(fc.segment).points_m.items() if tuple(v) == tuple(fc.mtp_m)), None)
-    mtp = _landmark(eq, q, fc.segment, mtp_name) if mtp_name else world_point(eq, q, fc.segment, fc.mtp_m)
-    return out[2] - (mtp[0] - model.root_origin_m[0]) * out[1]
+    model = kin.eq.model
+    out = kin.outputs(q, qd, qdd)
+    mtp = kin.landmark(q, model.foot_contact.segment, mtp_landmark(model))
+    return out[2] - (mtp[0] - kin.number("root_origin_m.x", model.root_origin_m[0])) * out[1]
 
 
-def _heel_strike(eq, transition, q, qd, qdd):
-    """``-(y - ground)`` (m) of the landmark that becomes a contact: reaches 0 from below as it touches down."""
-    c = new_contact(eq.model, transition)
-    return ground_height_m(eq.model) - _landmark(eq, q, c.segment, c.point)[1]
+def _heel_strike(kin, transition, q, qd, qdd):
+    """``ground - y`` (m) of the landmark that becomes a contact: reaches 0 from below as it touches down."""
+    model = kin.eq.model
+    c = new_contact(model, transition)
+    ground = kin.number("root_origin_m.y", model.root_origin_m[1]) if model.root == "pinned" else 0.0
+    return ground - kin.landmark(q, c.segment, c.point)[1]
 
 
-def _toe_off(eq, transition, q, qd, qdd):
-    raise ValueError(f"event {TOE_OFF} needs the vertical reaction at a contact, which the derived equations "
-                     f"of {eq.model.name} do not provide yet")
+def _toe_off(kin, transition, q, qd, qdd):
+    raise ValueError(f"event {TOE_OFF}: the simulator does not yet take a contact's vertical reaction as a switching "
+                     f"function ({kin.eq.model.name}, phase {kin.eq.phase})")
 
 
 _BUILDERS = {COP_REACHES_MTP: _cop_reaches_mtp, HEEL_STRIKE: _heel_strike, TOE_OFF: _toe_off}
 
 
-def switching_expression(eq, transition, q, qd, qdd):
+def switching_expression(eq, transition, q, qd, qdd, p=None):
     """The switching function ``g`` of ``transition`` (leaving ``eq.phase``) as a CasADi expression.
 
     Parameters
@@ -68,7 +87,9 @@ def switching_expression(eq, transition, q, qd, qdd):
         The equations of ``transition.from_phase``.
     transition : Transition
     q, qd, qdd : casadi SX or MX, shape (n,)
-        Free angles (rad), rates (rad/s), accelerations (rad/s^2).
+        Free coordinates (rad; m for a free root), their rates and accelerations.
+    p : casadi SX or MX, shape (P,), optional
+        The parameter vector (``eq.parameter_names``); default: the subject's numbers bound in.
 
     Returns
     -------
@@ -78,11 +99,11 @@ def switching_expression(eq, transition, q, qd, qdd):
     """
     if transition.from_phase != eq.phase:
         raise ValueError(f"transition {transition.from_phase} -> {transition.to_phase} does not leave phase {eq.phase}")
-    return _BUILDERS[transition.event](eq, transition, q, qd, qdd)
+    return _BUILDERS[transition.event](_Kinematics(eq, p), transition, q, qd, qdd)
 
 
 def switching_function(eq, transition) -> ca.Function:
-    """``(q, qd, tau) -> g`` of :func:`switching_expression`, accelerations from ``eq.accel_fn`` (MX)."""
+    """``(q, qd, tau) -> g`` of :func:`switching_expression` for ``eq``'s subject, accelerations from ``eq.accel_fn`` (MX)."""
     n, m = eq.n, len(eq.moment_joints)
     q, qd, tau = ca.MX.sym("q", n), ca.MX.sym("qd", n), ca.MX.sym("tau", m)
     qdd = eq.accel_fn(q, qd, tau)

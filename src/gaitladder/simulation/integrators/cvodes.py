@@ -9,7 +9,6 @@ samples and then located to ~1e-13 s.
 from __future__ import annotations
 
 import functools
-import weakref
 
 import casadi as ca
 import numpy as np
@@ -37,13 +36,14 @@ def run(model, eq, y0, moments, t_samples, *, follow, rtol, atol, method="cvodes
     experimental (and did not fire a transition in our trial), so they are
     not used.
     """
-    spline_p = _spline_parameters(moments)
+    spline = _spline_parameters(moments)
     n_nodes = moments.times_s.size
     pieces, events = [], []
     t0, current = 0.0, eq.phase
     while True:
         transition = model.transition_from(current) if follow else None
         runner = _runner(eq, n_nodes, rtol, atol)
+        spline_p = np.concatenate([spline, eq.params])  # the runner's parameters: moments, then the subject
         if transition is not None and runner.sample(t0, y0, spline_p)[0] >= 0.0:
             t_switch, y_end = t0, y0  # already at or past the switch: switch at once
         else:
@@ -116,33 +116,40 @@ def _spline_expression(t, p, n_nodes: int, m: int):
 
 
 class _Runner:
-    """The compiled equations of one phase for one node count and tolerance: integrators, samples, the switch.
+    """The compiled equations of one model structure in one phase, for one node count and tolerance.
 
-    ``sample(t, y, p)`` gives rows ``[switch, qdd (n), outputs (7), angles (S), moments (m)]``;
+    Generic over subjects: the subject's parameter vector ``eq.params`` is an
+    input, after the moment spline, so every subject of the structure shares
+    one runner and one C library. Methods take ``spline_p``: the spline
+    parameters (:func:`_spline_parameters`) then the subject's ``params`` (P,).
+    ``sample(t, y, spline_p)`` gives rows ``[switch, qdd (n), outputs (7), angles (S), moments (m)]``;
     ``switch`` is the switching function of the phase's outgoing transition
     (:func:`gaitladder.simulation.events.switching_expression`; 0 without one).
     """
 
     def __init__(self, eq: PhaseEquations, n_nodes: int, rtol: float, atol: float):
-        self.eq = eq
+        self.structure_key = eq.structure_key
         self.rtol, self.atol = rtol, atol
         n, m = eq.n, len(eq.moment_joints)
         self.n, self.m = n, m
-        self.n_spline = (4 + n_nodes - 2) * m + (n_nodes - 1)  # see _spline_parameters
+        n_spline = (4 + n_nodes - 2) * m + (n_nodes - 1)  # see _spline_parameters
+        self.n_spline = n_spline + len(eq.parameter_names)  # all parameters but time offset and scale
         sig = ca.SX.sym("sigma")
         x = ca.SX.sym("x", 2 * n)
         p = ca.SX.sym("p", self.n_spline + 2)
         t = p[self.n_spline] + p[self.n_spline + 1] * sig  # t = t_offset + scale * sigma
         q, qd = x[:n], x[n:]
-        tau = _spline_expression(t, p[:self.n_spline], n_nodes, m)
-        qdd = eq.accel_sx_fn(q, qd, tau)
+        tau = _spline_expression(t, p[:n_spline], n_nodes, m)
+        subject = p[n_spline:self.n_spline]
+        qdd = eq.accel_sx_p_fn(q, qd, tau, subject)
         e = ca.SX(0, 1)
         dae = ca.Function("GLDAE", [sig, x, e, p, e], [p[self.n_spline + 1] * ca.vertcat(qd, qdd), e, e, e],
                           ["t", "x", "z", "p", "u"], ["ode", "alg", "quad", "zero"])
-        out = eq.outputs_fn(q, qd, qdd)
+        out = eq.outputs_p(q, qd, qdd, subject)
         transition = eq.model.transition_from(eq.phase)
-        switch = ca.SX(0) if transition is None else switching_expression(eq, transition, q, qd, qdd)
-        rows = ca.vertcat(switch, qdd, out, eq.angles_fn(q), tau)
+        switch = (ca.SX(0) if transition is None
+                  else switching_expression(eq, transition, q, qd, qdd, p=subject))
+        rows = ca.vertcat(switch, qdd, out, eq.parametric.angles(q), tau)
         self.n_rows = rows.shape[0]
         ts, ps = ca.SX.sym("t"), ca.SX.sym("p_spline", self.n_spline)
         sample = ca.Function("GLSAMPLE", [ts, x, ps],
@@ -333,21 +340,19 @@ _SWITCH_XTOL_S = 1e-13
 """The switch time is located until successive estimates agree to this (s)."""
 
 _RUNNERS: dict = {}
+_MAX_RUNNERS = 64
 
 
 def _runner(eq: PhaseEquations, n_nodes: int, rtol: float, atol: float) -> _Runner:
-    """The compiled machinery for ``eq``, kept as long as ``eq`` lives (keyed by identity)."""
-    key = (id(eq), n_nodes, float(rtol), float(atol))
+    """The compiled machinery for ``eq``'s structure (shared by every subject), built once per process.
+
+    Keyed by ``eq.structure_key``: a new subject of a known structure costs no
+    code generation, no C compile and no integrator set-up.
+    """
+    key = (eq.structure_key, n_nodes, float(rtol), float(atol))
     hit = _RUNNERS.get(key)
-    if hit is not None and hit[0]() is eq:
-        return hit[1]
-    runner = _Runner(eq, n_nodes, rtol, atol)
-    _purge(_RUNNERS)
-    _RUNNERS[key] = (weakref.ref(eq), runner)
-    return runner
-
-
-def _purge(cache: dict) -> None:
-    """Drop entries whose object has been garbage-collected (its id may be reused)."""
-    for key in [k for k, (ref, _) in cache.items() if ref() is None]:
-        del cache[key]
+    if hit is None:
+        hit = _RUNNERS[key] = _Runner(eq, n_nodes, rtol, atol)
+        if len(_RUNNERS) > _MAX_RUNNERS:
+            _RUNNERS.pop(next(iter(_RUNNERS)))
+    return hit
