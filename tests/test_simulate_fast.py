@@ -77,8 +77,8 @@ def test_compiled_and_virtual_machine_equations_agree(model_of, winter_schedule,
     """The C library and CasADi's VM evaluate the same rows (the compiled path is really taken)."""
     model = model_of(4)
     eq = derive(model, "heel_rise")
-    spline_p = np.concatenate([cvodes._spline_parameters(winter_schedule(model)), eq.params])
     native = cvodes._Runner(eq, 21, 1e-10, 1e-12)
+    spline_p = native.parameters(cvodes._spline_parameters(winter_schedule(model)), eq)
     assert native.sample_fn.class_name() == "External" and native.dae.class_name() == "External"
     monkeypatch.setenv(codegen.NATIVE_ENV, "0")
     vm = cvodes._Runner(eq, 21, 1e-10, 1e-12)

@@ -149,3 +149,13 @@ def test_heel_strike_switching_function_is_minus_the_landmark_height():
     for a, b in ((0.0, 0.0), (0.3, -1.0), (2.0, 0.5)):
         height = np.cos(a) * 1.0 + np.cos(b) * 0.4  # absolute segment angles, anticlockwise from upright
         assert float(g([a, b], [0.0, 0.0], [0.0])) == pytest.approx(-height, abs=1e-12)
+
+
+def test_heel_depth_is_the_same_on_both_integrators(model_of, initial_of):
+    """The compiled runner computes the heel height in C, solve_ivp's path from the bound functions: same value."""
+    model = model_of(4)
+    zero = MomentSchedule.zeros(model.moment_joints, duration_s=0.04, n_nodes=5)
+    runs = [simulate(model, moments=zero, initial=initial_of(model, "heel_rise"), duration_s=0.04, phase="heel_rise",
+                     method=method) for method in ("cvodes", "DOP853")]
+    (a,), (b,) = ([w for w in r.warnings if w.code == "heel_below_ground"] for r in runs)
+    assert a.time_s == b.time_s and a.value == pytest.approx(b.value, rel=1e-6)

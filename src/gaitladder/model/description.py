@@ -10,7 +10,7 @@ inboard joint.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 import math
 from typing import Mapping
 
@@ -175,6 +175,21 @@ class ModelDescription:
 
     def __post_init__(self):
         validate_description(self)
+
+    def __hash__(self):
+        # Cached: derive() and the simulator key their memos on the description, hashed on every call.
+        h = self.__dict__.get("_hash")
+        if h is None:
+            h = hash(tuple(getattr(self, f.name) for f in fields(self)))
+            object.__setattr__(self, "_hash", h)
+        return h
+
+    def __getstate__(self):
+        return {k: v for k, v in self.__dict__.items() if k != "_hash"}  # str hashes differ between processes
+
+    def __setstate__(self, state):
+        for k, v in state.items():
+            object.__setattr__(self, k, v)
 
     @property
     def segment_names(self) -> tuple[str, ...]:

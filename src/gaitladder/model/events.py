@@ -47,13 +47,17 @@ class EventSpec:
         return self.check(model, transition)
 
 
-def mtp_landmark(model) -> str | None:
-    """The landmark of the foot segment at ``foot_contact.mtp_m``, or None."""
-    fc = model.foot_contact
-    seg = next((s for s in model.segments if s.name == fc.segment), None)
+def landmark_at(model, segment: str, local_m) -> str | None:
+    """The name of the landmark of ``segment`` at ``local_m`` (m, its local frame), or None."""
+    seg = next((s for s in model.segments if s.name == segment), None)
     if seg is None:
         return None
-    return next((k for k, v in seg.points_m.items() if tuple(v) == tuple(fc.mtp_m)), None)
+    return next((k for k, v in seg.points_m.items() if tuple(v) == tuple(local_m)), None)
+
+
+def mtp_landmark(model) -> str | None:
+    """The landmark of the foot segment at ``foot_contact.mtp_m``, or None."""
+    return landmark_at(model, model.foot_contact.segment, model.foot_contact.mtp_m)
 
 
 def _needs_foot_contact(model, transition):

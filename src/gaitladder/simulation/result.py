@@ -114,7 +114,8 @@ class Piece:
     t_s : (N,) s
     states : (N, 2n) rad, rad/s
     rows : (R, N) or None
-        The compiled runner's sample rows (switch, q'', outputs, angles, moments); None to evaluate here.
+        The compiled runner's sample rows (switch, q'', outputs, angles, moments, heel height); None to
+        evaluate here.
     """
 
     eq: object
@@ -153,7 +154,8 @@ def _piece_rows(piece: Piece, moments, n_segments: int):
         ang = np.asarray(eq.angles_fn.map(tt.size)(q.T)).T
         return qdd, out, ang, tau
     r = piece.rows  # rows of the compiled runner: switch, qdd, outputs, angles, moments
-    return r[1:1 + n].T, r[1 + n:8 + n].T, r[8 + n:8 + n + n_segments].T, r[8 + n + n_segments:].T
+    tau_end = r.shape[0] - 1  # the last row is the heel height
+    return r[1:1 + n].T, r[1 + n:8 + n].T, r[8 + n:8 + n + n_segments].T, r[8 + n + n_segments:tau_end].T
 
 
 def _heel_heights(piece: Piece, model) -> np.ndarray:
@@ -161,6 +163,8 @@ def _heel_heights(piece: Piece, model) -> np.ndarray:
     fc = model.foot_contact
     if fc is None or fc.segment in model.phase(piece.eq.phase).locked_rad:
         return np.full(piece.t_s.size, ground_height_m(model))
+    if piece.rows is not None and np.all(np.isfinite(piece.rows[-1])):
+        return piece.rows[-1]  # computed by the compiled runner
     fn = _heel_fn(piece.eq)
     return np.asarray(fn.map(piece.t_s.size)(piece.states[:, :piece.eq.n].T)).ravel()
 
@@ -187,7 +191,9 @@ def assemble(model, run: Run, moments, rtol, atol, method) -> SimulationResult:
     names = model.segment_names
     m, s = len(model.moment_joints), len(names)
     rows = {"t": [np.empty(0)], "ang": [np.empty((0, s))], "vel": [np.empty((0, s))], "acc": [np.empty((0, s))],
-            "tau": [np.empty((0, m))], "out": [np.empty((0, len(OUTPUT_NAMES)))], "heel": [np.empty(0)]}
+            "tau": [np.empty((0, m))], "out": [np.empty((0, len(OUTPUT_NAMES)))], "heel": [np.empty(0)],
+            "flat": [np.empty(0, dtype=bool)]}
+    fc = model.foot_contact
     phases = []
     for piece in run.pieces:
         if piece.t_s.size == 0:
@@ -201,7 +207,9 @@ def assemble(model, run: Run, moments, rtol, atol, method) -> SimulationResult:
                 i = eq.coordinates.index(name)
                 vel[:, j], acc[:, j] = piece.states[:, n + i], qdd[:, i]
         for key, value in (("t", piece.t_s), ("ang", ang), ("vel", vel), ("acc", acc), ("tau", tau),
-                           ("out", out), ("heel", _heel_heights(piece, model))):
+                           ("out", out), ("heel", _heel_heights(piece, model)),
+                           ("flat", np.full(piece.t_s.size, fc is not None and
+                                            fc.segment in model.phase(eq.phase).locked_rad))):
             rows[key].append(value)
         phases += [eq.phase] * piece.t_s.size
     cat = {k: np.concatenate(v) for k, v in rows.items()}
@@ -210,8 +218,8 @@ def assemble(model, run: Run, moments, rtol, atol, method) -> SimulationResult:
     bw = model.total_mass_kg * model.gravity_mps2
     with np.errstate(divide="ignore", invalid="ignore"):
         cop = np.where(np.abs(grf[:, 1]) > 1e-6 * bw, out[:, 2] / grf[:, 1], np.nan) + model.root_origin_m[0]
-    warnings = physical_warnings(model, cat["t"], grf, cop, phases, cat["ang"],
-                                 cat["heel"] if model.foot_contact is not None else None)
+    warnings = physical_warnings(model, cat["t"], grf, cop, cat["flat"], cat["ang"],
+                                 cat["heel"] if fc is not None else None)
     return SimulationResult(
         model=model, t_s=cat["t"], angles_rad=cat["ang"], velocities_rps=cat["vel"],
         accelerations_rps2=cat["acc"], moments_nm=cat["tau"], grf_n=grf, cop_x_m=cop,

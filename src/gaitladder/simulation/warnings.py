@@ -55,7 +55,7 @@ class SimWarning:
         return self.text
 
 
-def physical_warnings(model, t, grf, cop, phases, angles, heel_y_m) -> tuple[SimWarning, ...]:
+def physical_warnings(model, t, grf, cop, foot_locked, angles, heel_y_m) -> tuple[SimWarning, ...]:
     """The warnings of one sampled simulation.
 
     Parameters
@@ -64,7 +64,8 @@ def physical_warnings(model, t, grf, cop, phases, angles, heel_y_m) -> tuple[Sim
     t : (N,) s
     grf : (N, 2) N
     cop : (N,) m (NaN where undefined)
-    phases : length-N sequence of phase names
+    foot_locked : (N,) bool
+        Whether the stance foot (``foot_contact.segment``) is locked at each sample.
     angles : (N, S) rad, every segment
     heel_y_m : (N,) m or None
         World height of the stance heel (``foot_contact.heel_m``); None without a foot contact.
@@ -78,8 +79,7 @@ def physical_warnings(model, t, grf, cop, phases, angles, heel_y_m) -> tuple[Sim
     fc = model.foot_contact
     if fc is None:
         return tuple(out)
-    locked_in = {p: fc.segment in model.phase(p).locked_rad for p in set(phases)}
-    locked = np.array([locked_in[p] for p in phases], dtype=bool)
+    locked = np.asarray(foot_locked, dtype=bool)
     out += _cop_warning(model, t, cop, locked)
     depth_m = ground_height_m(model) - heel_y_m
     below = np.flatnonzero(~locked & (depth_m > HEEL_DEPTH_TOLERANCE_M))

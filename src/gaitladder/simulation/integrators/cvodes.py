@@ -16,6 +16,7 @@ from scipy.interpolate import CubicSpline
 
 from gaitladder.dynamics.actuation import MomentSchedule
 from gaitladder.dynamics.lagrange import PhaseEquations, derive
+from gaitladder.model.events import landmark_at
 from gaitladder.simulation.codegen import native
 from gaitladder.simulation.events import switching_expression
 from gaitladder.simulation.result import (SAMPLE_INTERVAL_S, STATUS_FAILED, STATUS_FINISHED, Event, Piece, Run)
@@ -43,7 +44,7 @@ def run(model, eq, y0, moments, t_samples, *, follow, rtol, atol, method="cvodes
     while True:
         transition = model.transition_from(current) if follow else None
         runner = _runner(eq, n_nodes, rtol, atol)
-        spline_p = np.concatenate([spline, eq.params])  # the runner's parameters: moments, then the subject
+        spline_p = runner.parameters(spline, eq)
         if transition is not None and runner.sample(t0, y0, spline_p)[0] >= 0.0:
             t_switch, y_end = t0, y0  # already at or past the switch: switch at once
         else:
@@ -119,10 +120,14 @@ class _Runner:
     """The compiled equations of one model structure in one phase, for one node count and tolerance.
 
     Generic over subjects: the subject's parameter vector ``eq.params`` is an
-    input, after the moment spline, so every subject of the structure shares
-    one runner and one C library. Methods take ``spline_p``: the spline
-    parameters (:func:`_spline_parameters`) then the subject's ``params`` (P,).
-    ``sample(t, y, spline_p)`` gives rows ``[switch, qdd (n), outputs (7), angles (S), moments (m)]``;
+    input, so every subject of the structure shares one runner and one C
+    library. Sub-expressions of the parameters alone (products of masses and
+    lengths, ...) are hoisted out of the equations (``casadi.extract_parametric``)
+    and evaluated once per subject, so the compiled right-hand side costs what
+    it did with the numbers folded in. Methods take ``spline_p`` =
+    :meth:`parameters`: the spline parameters, the hoisted constants, ``eq.params``.
+    ``sample(t, y, spline_p)`` gives rows ``[switch, qdd (n), outputs (7), angles (S), moments (m), heel_y]``
+    (``heel_y``: the stance heel's height, m, NaN without a heel landmark);
     ``switch`` is the switching function of the phase's outgoing transition
     (:func:`gaitladder.simulation.events.switching_expression`; 0 without one).
     """
@@ -133,24 +138,31 @@ class _Runner:
         n, m = eq.n, len(eq.moment_joints)
         self.n, self.m = n, m
         n_spline = (4 + n_nodes - 2) * m + (n_nodes - 1)  # see _spline_parameters
-        self.n_spline = n_spline + len(eq.parameter_names)  # all parameters but time offset and scale
         sig = ca.SX.sym("sigma")
         x = ca.SX.sym("x", 2 * n)
-        p = ca.SX.sym("p", self.n_spline + 2)
-        t = p[self.n_spline] + p[self.n_spline + 1] * sig  # t = t_offset + scale * sigma
+        subject = ca.SX.sym("subject", len(eq.parameter_names))
+        spline, offset, scale = ca.SX.sym("spline", n_spline), ca.SX.sym("t_offset"), ca.SX.sym("scale")
         q, qd = x[:n], x[n:]
-        tau = _spline_expression(t, p[:n_spline], n_nodes, m)
-        subject = p[n_spline:self.n_spline]
+        tau = _spline_expression(offset + scale * sig, spline, n_nodes, m)  # t = t_offset + scale * sigma
         qdd = eq.accel_sx_p_fn(q, qd, tau, subject)
-        e = ca.SX(0, 1)
-        dae = ca.Function("GLDAE", [sig, x, e, p, e], [p[self.n_spline + 1] * ca.vertcat(qd, qdd), e, e, e],
-                          ["t", "x", "z", "p", "u"], ["ode", "alg", "quad", "zero"])
         out = eq.outputs_p(q, qd, qdd, subject)
         transition = eq.model.transition_from(eq.phase)
         switch = (ca.SX(0) if transition is None
                   else switching_expression(eq, transition, q, qd, qdd, p=subject))
-        rows = ca.vertcat(switch, qdd, out, eq.parametric.angles(q), tau)
+        rows = ca.vertcat(switch, qdd, out, eq.parametric.angles(q), tau, _heel_height(eq, q, subject))
+        hoisted, consts, const_exprs = ca.extract_parametric(ca.vertcat(qdd, rows), subject)
+        consts = ca.vertcat(*consts) if isinstance(consts, list) else consts
+        const_exprs = ca.vertcat(*const_exprs) if isinstance(const_exprs, list) else const_exprs
+        self._constants = ca.Function("gl_constants", [subject], [const_exprs])
+        self._subjects = {}
+        qdd, rows = hoisted[:n], hoisted[n:]
+        # The subject's own entries stay inputs too: extract_parametric leaves a bare parameter in place.
+        self.n_spline = n_spline + consts.numel() + subject.numel()  # all parameters but time offset and scale
         self.n_rows = rows.shape[0]
+        p = ca.vertcat(spline, consts, subject, offset, scale)
+        e = ca.SX(0, 1)
+        dae = ca.Function("GLDAE", [sig, x, e, p, e], [scale * ca.vertcat(qd, qdd), e, e, e],
+                          ["t", "x", "z", "p", "u"], ["ode", "alg", "quad", "zero"])
         ts, ps = ca.SX.sym("t"), ca.SX.sym("p_spline", self.n_spline)
         sample = ca.Function("GLSAMPLE", [ts, x, ps],
                              [ca.substitute(rows, ca.vertcat(sig, p), ca.vertcat(ts, ps, 0.0, 1.0))])
@@ -159,6 +171,20 @@ class _Runner:
         self._maps = {}
         buf = self._buffered(self.sample_fn, [1, 2 * n, self.n_spline], self.n_rows)
         self._s_in, self._s_out, self._s_eval = buf
+
+    def parameters(self, spline: np.ndarray, eq: PhaseEquations) -> np.ndarray:
+        """``spline_p`` of the methods: ``spline`` (:func:`_spline_parameters`) and the constants of ``eq.params``."""
+        if eq.structure_key != self.structure_key:
+            raise ValueError(f"equations of structure {eq.structure_key[:12]} given to the runner of "
+                             f"{self.structure_key[:12]}")
+        key = eq.params.tobytes()
+        subject = self._subjects.get(key)
+        if subject is None:  # once per subject: evaluating the constants costs ~0.2 ms
+            subject = np.concatenate([np.asarray(self._constants(eq.params)).ravel(), eq.params])
+            if len(self._subjects) >= 64:
+                self._subjects.pop(next(iter(self._subjects)))
+            self._subjects[key] = subject
+        return np.concatenate([spline, subject])
 
     @staticmethod
     def _buffered(fn, in_sizes, out_size):
@@ -310,6 +336,15 @@ class _Runner:
                 break  # the next step would move x less than the tolerance
             x_prev, g_prev, x = x, gx, x_new
         return float(t_lo + x), yx
+
+
+def _heel_height(eq, q, subject):
+    """World height (m) of the landmark at ``foot_contact.heel_m`` as a function of ``p``; NaN without one."""
+    fc = eq.model.foot_contact
+    name = None if fc is None else landmark_at(eq.model, fc.segment, fc.heel_m)
+    if name is None:
+        return ca.SX(np.nan)
+    return eq.points_p(q, subject)[1, eq.point_names.index(f"{fc.segment}.{name}")]
 
 
 def _cubic_root_estimate(t, g, k):
