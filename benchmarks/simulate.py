@@ -5,7 +5,9 @@ simulated ``--repeats`` times from Winter's reference initial state under
 Winter's reference moments as 21 nodes (so Models 4 and 5 raise the heel).
 Prints the median and interquartile range (ms), the machine, and beside the
 speed the relative energy drift of a zero-moment Model 5 run at the same
-(default) tolerances, so accuracy is visible next to speed.
+(default) tolerances, so accuracy is visible next to speed. Last, a new subject
+(a mass and height not seen before, so new parameters but the same structure:
+no derivation, no C compile) against a warm repeat of one subject, Model 5.
 
 Run: ``python benchmarks/simulate.py [--repeats 50] [--method cvodes|DOP853]``.
 """
@@ -51,6 +53,21 @@ def _time(model, moments, initial, repeats: int, method: str):
         run()
         times_s.append(time.perf_counter() - start)
     return result, first_s, np.asarray(times_s)
+
+
+def _new_subject_ratio(repeats: int, method: str):
+    """Median wall times (s) of Model 5 simulations of new subjects (build_model + simulate) and of a warm repeat."""
+    ref_model, moments, initial = _case(5)
+    warm, new = [], []
+    for k in range(repeats):
+        start = time.perf_counter()
+        simulate(ref_model, moments=moments, initial=initial, duration_s=PAPER_DURATION_S, method=method)
+        warm.append(time.perf_counter() - start)
+        start = time.perf_counter()
+        model = build_model(5, mass_kg=55.0 + 0.917 * k, height_m=1.55 + 0.00731 * k)
+        simulate(model, moments=moments, initial=initial, duration_s=PAPER_DURATION_S, method=method)
+        new.append(time.perf_counter() - start)
+    return float(np.median(new)), float(np.median(warm))
 
 
 def _energy_drift(method: str) -> float:
@@ -101,6 +118,9 @@ def main(argv=None) -> int:
               f"(first call incl. derivation/compilation {first_s:5.2f} s; "
               f"heel rise {'none' if switch is None else f'at {switch:.6f} s'})")
     print(f"energy drift, Model 5, zero moments, {PAPER_DURATION_S} s: {_energy_drift(args.method):.1e} relative")
+    new_s, warm_s = _new_subject_ratio(args.repeats, args.method)
+    print(f"Model 5 new subject (build_model + simulate): median {new_s * 1e3:.2f} ms vs warm {warm_s * 1e3:.2f} ms, "
+          f"ratio {new_s / warm_s:.2f}")
     return 0
 
 

@@ -205,19 +205,28 @@ class _Runner:
         return res.copy()
 
     def samples(self, times, states, spline_p):
-        """Rows (R, N) at ``times`` (N,) and ``states`` (N, 2n)."""
+        """Rows (R, N) at ``times`` (N,) and ``states`` (N, 2n).
+
+        The mapped function is built for N rounded up to a multiple of
+        ``_MAP_BUCKET`` (the tail padded with the last sample), so the odd
+        lengths a new subject's switch time produces reuse a few maps instead
+        of building one each (~4 ms).
+        """
         nn = times.size
-        if nn not in self._maps:
-            fn = self.sample_fn.map(f"gl_samples_{nn}", "serial", nn, [2], [])
-            self._maps[nn] = self._buffered(fn, [nn, 2 * self.n * nn, self.n_spline], self.n_rows * nn)
+        size = -(-nn // _MAP_BUCKET) * _MAP_BUCKET
+        if size not in self._maps:
+            fn = self.sample_fn.map(f"gl_samples_{size}", "serial", size, [2], [])
+            self._maps[size] = self._buffered(fn, [size, 2 * self.n * size, self.n_spline], self.n_rows * size)
             if len(self._maps) > 64:
                 self._maps.pop(next(iter(self._maps)))
-        (a_t, a_x, a_p), res, (_, ev) = self._maps[nn]
-        a_t[:] = times
-        a_x[:] = states.ravel()
+        (a_t, a_x, a_p), res, (_, ev) = self._maps[size]
+        a_t[:nn] = times
+        a_t[nn:] = times[-1]
+        a_x[:nn * 2 * self.n] = states.ravel()
+        a_x[nn * 2 * self.n:] = np.tile(states[-1], size - nn)
         a_p[:] = spline_p
         ev()
-        return res.reshape(nn, self.n_rows).T.copy()
+        return res[:nn * self.n_rows].reshape(nn, self.n_rows).T.copy()
 
     def _integrator(self, grid):
         key = tuple(grid)
@@ -371,6 +380,8 @@ def _cubic_root_estimate(t, g, k):
 
 _CHUNK_SAMPLES = 90
 """Samples per integrator run while a switch is awaited (see :meth:`_Runner.trajectory`)."""
+_MAP_BUCKET = 10
+"""Sample batches are evaluated in sizes that are multiples of this (see :meth:`_Runner.samples`)."""
 _SWITCH_XTOL_S = 1e-13
 """The switch time is located until successive estimates agree to this (s)."""
 
