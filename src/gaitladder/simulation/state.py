@@ -11,7 +11,15 @@ from gaitladder.conventions import DEG_PER_RAD
 
 @dataclass(frozen=True)
 class InitialState:
-    """Initial angles (rad) and angular velocities (rad/s) of the free segments of the starting phase."""
+    """Initial values of the generalised coordinates of the starting phase, by coordinate name.
+
+    Attributes
+    ----------
+    angles_rad : mapping of str to float
+        Free segment angles, rad; on a free base also ``root_x`` and ``root_y``, m.
+    velocities_rps : mapping of str to float
+        Their rates: rad/s (m/s for ``root_x``, ``root_y``).
+    """
 
     angles_rad: Mapping[str, float]
     velocities_rps: Mapping[str, float]
