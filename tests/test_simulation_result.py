@@ -107,11 +107,11 @@ def test_bad_input_still_raises(model_of, initial_of):
         simulate(model, moments=zero, initial=InitialState(angles_rad={}, velocities_rps={}), duration_s=0.1)
 
 
-def test_impact_reset_is_refused_with_a_clear_message(model_of, initial_of):
+def test_impact_reset_that_frees_a_segment_is_refused_with_a_clear_message(model_of, initial_of):
     model = model_of(4)
     impact = dataclasses.replace(model, transitions=(dataclasses.replace(model.transitions[0], reset="impact"),))
     zero = MomentSchedule.zeros(model.moment_joints, duration_s=0.1, n_nodes=5)
-    with pytest.raises(ValueError, match="reset 'impact'.*not implement"):
+    with pytest.raises(ValueError, match="reset 'impact', which needs the same locked angles in both phases"):
         simulate(impact, moments=zero, initial=initial_of(model, "foot_flat"), duration_s=0.1)
     held = simulate(impact, moments=zero, initial=initial_of(model, "foot_flat"), duration_s=0.1, phase="foot_flat")
     assert held.success  # holding one phase crosses no transition

@@ -63,29 +63,33 @@ def initial_vector(eq, initial: InitialState) -> np.ndarray:
 def check_resets(model, *, follow: bool) -> None:
     """Refuse (ValueError) a description whose transitions this simulator cannot cross.
 
-    Only ``reset="continuous"`` is implemented. An ``"impact"`` reset (a rigid
-    impact: generalised momentum balance ``M (q'+ - q'-) = J^T P`` with the new
-    contact's Jacobian ``J`` and ``J q'+ = 0``) is accepted by the description
-    but not simulated yet.
+    ``"continuous"`` resets always work. An ``"impact"`` reset (:func:`impact_velocities`)
+    needs the same generalised coordinates before and after (no angle locked
+    or freed by the transition) and contacts in the phase after it.
     """
     if not follow:
         return
     for t in model.transitions:
-        if t.reset != "continuous":
-            raise ValueError(f"transition {t.from_phase} -> {t.to_phase} of {model.name} has reset {t.reset!r}, "
-                             "which the simulator does not implement yet; use reset='continuous' or hold one "
-                             "phase with phase=...")
+        if t.reset != "impact":
+            continue
+        before, after = model.phase(t.from_phase), model.phase(t.to_phase)
+        if dict(before.locked_rad) != dict(after.locked_rad) or not after.contacts:
+            raise ValueError(f"transition {t.from_phase} -> {t.to_phase} of {model.name} has reset 'impact', which "
+                             "needs the same locked angles in both phases and contacts in the second; use "
+                             "reset='continuous' or hold one phase with phase=...")
 
 
 def reset(transition, old_eq, new_eq, y) -> np.ndarray:
     """The state (2n_new,) just after ``transition`` from the state ``y`` (2n_old,) of ``old_eq`` just before it.
 
-    ``"continuous"``: every coordinate keeps its angle and rate; a segment
+    ``"continuous"``: every coordinate keeps its value and rate; a segment
     freed by the transition starts at its locked angle, at rest, so no
-    impulse acts and the energy is continuous.
+    impulse acts and the energy is continuous. ``"impact"``: positions kept,
+    rates from :func:`impact_velocities`.
     """
-    if transition.reset != "continuous":
-        raise ValueError(f"reset {transition.reset!r} is not implemented (see check_resets)")
+    if transition.reset == "impact":
+        n = new_eq.n
+        return np.concatenate([y[:n], impact_velocities(new_eq, y[:n], y[n:])])
     locked = old_eq.model.phase(old_eq.phase).locked_rad
     n = old_eq.n
     q = dict(zip(old_eq.coordinates, y[:n]))
@@ -94,3 +98,38 @@ def reset(transition, old_eq, new_eq, y) -> np.ndarray:
         if s not in q:
             q[s], qd[s] = locked[s], 0.0
     return np.array([q[s] for s in new_eq.coordinates] + [qd[s] for s in new_eq.coordinates])
+
+
+def contact_jacobian(eq, q) -> np.ndarray:
+    """``Phi_q`` (r, n) of the contact rows of ``eq``'s phase at ``q``: contact point velocities = ``Phi_q q'``.
+
+    The rows are those of :func:`gaitladder.dynamics.constraints.contact_rows` (a second contact on one
+    segment pins only its y), so ``Phi_q`` has full row rank.
+    """
+    from gaitladder.dynamics.constraints import contact_rows
+    rows = contact_rows(eq.model, eq.phase)
+    pick = [2 * i + (0 if axis == "x" else 1) for i, _, _, axis in rows]
+    fn = eq.constraint_residuals_fn
+    anchors = np.zeros(2 * len({i for i, *_ in rows}))
+    # The velocity residual is linear in q': its columns are the responses to unit rates.
+    cols = [np.asarray(fn(q, e, anchors)[1]).ravel()[pick] for e in np.eye(eq.n)]
+    return np.column_stack(cols)
+
+
+def impact_velocities(eq, q, qd_minus) -> np.ndarray:
+    """Rates (n,) just after a perfectly plastic rigid impact that brings ``eq``'s contacts to rest.
+
+    Generalised momentum balance with the contact impulse ``P`` (N*s) through
+    the contacts' Jacobian ``J`` (:func:`contact_jacobian`), and no contact
+    velocity after the impact:
+
+        M (q'+ - q'-) = J^T P,    J q'+ = 0,
+
+    solved as one symmetric linear system. Kinetic energy cannot increase.
+    """
+    m = np.asarray(eq.mass_fn(q))
+    jac = contact_jacobian(eq, q)
+    n, r = m.shape[0], jac.shape[0]
+    kkt = np.block([[m, jac.T], [jac, np.zeros((r, r))]])
+    rhs = np.concatenate([m @ np.asarray(qd_minus, dtype=float), np.zeros(r)])
+    return np.linalg.solve(kkt, rhs)[:n]

@@ -1,0 +1,73 @@
+"""The rigid-impact reset: a compass whose swing heel strikes the ground (free base, contact pins)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.linalg import null_space
+
+from gaitladder.dynamics.actuation import MomentSchedule
+from gaitladder.dynamics.lagrange import derive
+from gaitladder.frozen import FrozenMap
+from gaitladder.model import Contact, ModelDescription, Phase, Segment, Transition
+from gaitladder.simulation import InitialState, simulate
+from gaitladder.simulation.state import contact_jacobian, impact_velocities
+
+LEG_M = 0.9
+
+
+def _compass() -> ModelDescription:
+    """A stiff stance leg and a kneed swing leg joined at the hip; the swing heel becomes a contact at heel strike."""
+    stance = Segment(name="stance_leg", parent=None, joint="ground", joint_position_in_parent_m=(0.0, 0.0),
+                     com_m=(0.0, 0.5), mass_kg=8.0, inertia_kgm2=0.5, actuated=False,
+                     points_m=FrozenMap({"foot": (0.0, 0.0), "hip": (0.0, LEG_M)}))
+    thigh = Segment(name="swing_thigh", parent="stance_leg", joint="hip", joint_position_in_parent_m=(0.0, LEG_M),
+                    com_m=(0.0, -0.2), mass_kg=6.0, inertia_kgm2=0.1, actuated=True,
+                    points_m=FrozenMap({"knee": (0.0, -LEG_M / 2)}))
+    shank = Segment(name="swing_shank", parent="swing_thigh", joint="knee", joint_position_in_parent_m=(0.0, -LEG_M / 2),
+                    com_m=(0.0, -0.2), mass_kg=3.0, inertia_kgm2=0.05, actuated=True,
+                    points_m=FrozenMap({"heel": (0.0, -LEG_M / 2)}))
+    return ModelDescription(
+        name="compass", segments=(stance, thigh, shank),
+        phases=(Phase("single", contacts=(Contact("stance_leg", "foot"),)),
+                Phase("double", contacts=(Contact("stance_leg", "foot"), Contact("swing_shank", "heel")))),
+        transitions=(Transition("single", "double", "heel_strike", reset="impact"),),
+        gravity_mps2=9.81, root_origin_m=(0.0, 0.0), foot_contact=None, root="free")
+
+
+def test_impact_stops_the_contacts_by_a_contact_impulse_and_loses_energy():
+    eq = derive(_compass(), "double")
+    rng = np.random.default_rng(7)
+    q = np.array([0.0, 0.0, -0.3, 0.3, 0.3])  # legs spread symmetrically, swing knee straight: heel down
+    for _ in range(5):
+        qd_minus = rng.normal(size=5)
+        qd_plus = impact_velocities(eq, q, qd_minus)
+        jac = contact_jacobian(eq, q)
+        assert jac.shape == (4, 5)  # foot x, y; heel x, y
+        np.testing.assert_allclose(jac @ qd_plus, 0.0, atol=1e-12)
+        m = np.asarray(eq.mass_fn(q))
+        # The momentum change lies in the span of J^T: no generalised impulse along free motions.
+        np.testing.assert_allclose(null_space(jac).T @ m @ (qd_plus - qd_minus), 0.0, atol=1e-10)
+        assert 0.5 * qd_plus @ m @ qd_plus < 0.5 * qd_minus @ m @ qd_minus
+
+
+def test_heel_strike_with_impact_in_a_simulation():
+    model = _compass()
+    zero = MomentSchedule.zeros(model.moment_joints, duration_s=0.6, n_nodes=5)
+    # Falling forward (hip towards +x) with the swing leg ahead: its heel comes down.
+    start = InitialState(
+        angles_rad={"root_x": 0.0, "root_y": 0.0, "stance_leg": -0.1, "swing_thigh": 0.3, "swing_shank": 0.2},
+        velocities_rps={"root_x": 0.0, "root_y": 0.0, "stance_leg": -1.0, "swing_thigh": 0.0, "swing_shank": 0.0})
+    res = simulate(model, moments=zero, initial=start, duration_s=0.6)
+    assert res.success
+    (event,) = res.events
+    assert event.name == "heel_strike" and event.to_phase == "double"
+    before = np.flatnonzero(res.t_s < event.time_s)[-1]
+    after = before + 1
+    energy = res.kinetic_energy_j + res.potential_energy_j
+    assert energy[after] < energy[before] - 1e-3  # the plastic impact dissipates
+    assert np.max(np.abs(energy[:before + 1] - energy[0])) < 1e-6 * abs(energy[0])  # conserved before it
+    eq = derive(model, "double")
+    heel = eq.point_names.index("swing_shank.heel")
+    q = np.column_stack([np.zeros((res.t_s.size, 2)), res.angles_rad])  # root pinned at 0 by the foot contact
+    heights = [float(np.asarray(eq.points_fn(qq))[1, heel]) for qq in q[after:]]
+    assert np.max(np.abs(heights)) < 1e-6  # the heel stays on the ground after the strike
