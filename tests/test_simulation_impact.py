@@ -71,3 +71,40 @@ def test_heel_strike_with_impact_in_a_simulation():
     q = np.column_stack([np.zeros((res.t_s.size, 2)), res.angles_rad])  # root pinned at 0 by the foot contact
     heights = [float(np.asarray(eq.points_fn(qq))[1, heel]) for qq in q[after:]]
     assert np.max(np.abs(heights)) < 1e-6  # the heel stays on the ground after the strike
+
+
+def _hopper() -> ModelDescription:
+    """The compass in single support, lifting off (toe_off) into flight when its foot's vertical load vanishes."""
+    compass = _compass()
+    return ModelDescription(
+        name="hopper", segments=compass.segments,
+        phases=(Phase("single", contacts=(Contact("stance_leg", "foot"),)), Phase("flight")),
+        transitions=(Transition("single", "flight", "toe_off"),),
+        gravity_mps2=9.81, root_origin_m=(0.0, 0.0), foot_contact=None, root="free")
+
+
+def test_toe_off_fires_where_the_vertical_grf_crosses_zero_and_flight_is_ballistic():
+    model = _hopper()
+    duration = 0.3
+    # A hip moment flinging the swing leg up pulls the stance foot off the ground.
+    moments = MomentSchedule(joints=model.moment_joints, times_s=np.linspace(0.0, duration, 5),
+                             nodes_nm=np.column_stack([np.full(5, 400.0), np.zeros(5)]))
+    start = InitialState(
+        angles_rad={"root_x": 0.0, "root_y": 0.0, "stance_leg": 0.0, "swing_thigh": 0.0, "swing_shank": 0.0},
+        velocities_rps={"root_x": 0.0, "root_y": 0.0, "stance_leg": 0.0, "swing_thigh": 0.0, "swing_shank": 0.0})
+    held = simulate(model, moments=moments, initial=start, duration_s=duration, phase="single")
+    k = np.flatnonzero(held.grf_n[:, 1] < 0)[0]
+    window = slice(k - 2, k + 2)  # the cubic through the four samples around the sign change
+    roots = np.roots(np.polyfit(held.t_s[window] - held.t_s[k], held.grf_n[window, 1], 3)).real
+    crossing = held.t_s[k] + roots[np.argmin(np.abs(roots + 5e-4))]
+    for method in ("cvodes", "DOP853"):
+        res = simulate(model, moments=moments, initial=start, duration_s=duration, method=method)
+        (event,) = res.events
+        assert event.name == "toe_off" and event.to_phase == "flight"
+        assert abs(event.time_s - crossing) < 1e-6
+        assert not [w for w in res.warnings if w.code == "negative_vertical_grf"]  # in flight nothing touches
+        flight = np.flatnonzero(res.t_s > event.time_s + 2e-3)
+        com_y = res.com_m[flight, 1]
+        acc = np.diff(com_y, 2) / np.diff(res.t_s[flight])[:-1] ** 2
+        np.testing.assert_allclose(acc, -model.gravity_mps2, rtol=1e-4)  # only gravity acts in flight
+        np.testing.assert_allclose(res.grf_n[flight], 0.0, atol=1e-9)

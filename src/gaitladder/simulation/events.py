@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import casadi as ca
 
-from gaitladder.model.events import COP_REACHES_MTP, HEEL_STRIKE, TOE_OFF, mtp_landmark, new_contact
+from gaitladder.model.events import COP_REACHES_MTP, HEEL_STRIKE, TOE_OFF, lost_contact, mtp_landmark, new_contact
 
 
 def ground_height_m(model) -> float:
@@ -46,6 +46,11 @@ class _Kinematics:
         pts = self.eq.points_fn(q) if self.p is None else self.eq.points_p(q, self.p)
         return pts[:, self.eq.point_names.index(f"{segment}.{point}")]
 
+    def contact_outputs(self, q, qd, tau):
+        if self.p is None:
+            return self.eq.contact_outputs_fn(q, qd, tau)
+        return self.eq.parametric.extra["contact_outputs_p"](q, qd, tau, self.p)
+
     def number(self, name: str, bound: float):
         """A description number by parameter name: ``bound`` for the bound subject, else ``p``'s entry (0 if absent)."""
         if self.p is None:
@@ -54,7 +59,7 @@ class _Kinematics:
         return self.p[names.index(name)] if name in names else 0.0  # absent: a structural zero
 
 
-def _cop_reaches_mtp(kin, transition, q, qd, qdd):
+def _cop_reaches_mtp(kin, transition, q, qd, qdd, tau):
     """``M_cop - (x_mtp - x_root) F_y`` (N*m): ``(x_cop - x_mtp) F_y``, > 0 once the COP is ahead of the MTP."""
     model = kin.eq.model
     out = kin.outputs(q, qd, qdd)
@@ -62,7 +67,7 @@ def _cop_reaches_mtp(kin, transition, q, qd, qdd):
     return out[2] - (mtp[0] - kin.number("root_origin_m.x", model.root_origin_m[0])) * out[1]
 
 
-def _heel_strike(kin, transition, q, qd, qdd):
+def _heel_strike(kin, transition, q, qd, qdd, tau):
     """``ground - y`` (m) of the landmark that becomes a contact: reaches 0 from below as it touches down."""
     model = kin.eq.model
     c = new_contact(model, transition)
@@ -70,15 +75,19 @@ def _heel_strike(kin, transition, q, qd, qdd):
     return ground - kin.landmark(q, c.segment, c.point)[1]
 
 
-def _toe_off(kin, transition, q, qd, qdd):
-    raise ValueError(f"event {TOE_OFF}: the simulator does not yet take a contact's vertical reaction as a switching "
-                     f"function ({kin.eq.model.name}, phase {kin.eq.phase})")
+def _toe_off(kin, transition, q, qd, qdd, tau):
+    """``-F_y`` (N) of the contact being released: reaches 0 from below as its vertical load vanishes."""
+    if tau is None:
+        raise ValueError(f"event {TOE_OFF} needs the joint moments tau for the contact force")
+    c = lost_contact(kin.eq.model, transition)
+    names = kin.eq.contact_output_names
+    return -kin.contact_outputs(q, qd, tau)[names.index(f"{c.segment}.{c.point}.grf_y_N")]
 
 
 _BUILDERS = {COP_REACHES_MTP: _cop_reaches_mtp, HEEL_STRIKE: _heel_strike, TOE_OFF: _toe_off}
 
 
-def switching_expression(eq, transition, q, qd, qdd, p=None):
+def switching_expression(eq, transition, q, qd, qdd, p=None, tau=None):
     """The switching function ``g`` of ``transition`` (leaving ``eq.phase``) as a CasADi expression.
 
     Parameters
@@ -90,6 +99,8 @@ def switching_expression(eq, transition, q, qd, qdd, p=None):
         Free coordinates (rad; m for a free root), their rates and accelerations.
     p : casadi SX or MX, shape (P,), optional
         The parameter vector (``eq.parameter_names``); default: the subject's numbers bound in.
+    tau : casadi SX or MX, shape (m,), optional
+        Joint moments, N*m; needed by events on contact forces (``toe_off``).
 
     Returns
     -------
@@ -99,7 +110,7 @@ def switching_expression(eq, transition, q, qd, qdd, p=None):
     """
     if transition.from_phase != eq.phase:
         raise ValueError(f"transition {transition.from_phase} -> {transition.to_phase} does not leave phase {eq.phase}")
-    return _BUILDERS[transition.event](_Kinematics(eq, p), transition, q, qd, qdd)
+    return _BUILDERS[transition.event](_Kinematics(eq, p), transition, q, qd, qdd, tau)
 
 
 def switching_function(eq, transition) -> ca.Function:
@@ -108,4 +119,4 @@ def switching_function(eq, transition) -> ca.Function:
     q, qd, tau = ca.MX.sym("q", n), ca.MX.sym("qd", n), ca.MX.sym("tau", m)
     qdd = eq.accel_fn(q, qd, tau)
     return ca.Function(f"switch_{transition.event}", [q, qd, tau],
-                       [switching_expression(eq, transition, q, qd, qdd)])
+                       [switching_expression(eq, transition, q, qd, qdd, tau=tau)])

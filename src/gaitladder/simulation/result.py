@@ -192,7 +192,7 @@ def assemble(model, run: Run, moments, rtol, atol, method) -> SimulationResult:
     m, s = len(model.moment_joints), len(names)
     rows = {"t": [np.empty(0)], "ang": [np.empty((0, s))], "vel": [np.empty((0, s))], "acc": [np.empty((0, s))],
             "tau": [np.empty((0, m))], "out": [np.empty((0, len(OUTPUT_NAMES)))], "heel": [np.empty(0)],
-            "flat": [np.empty(0, dtype=bool)]}
+            "flat": [np.empty(0, dtype=bool)], "ground": [np.empty(0, dtype=bool)]}
     fc = model.foot_contact
     phases = []
     for piece in run.pieces:
@@ -209,7 +209,9 @@ def assemble(model, run: Run, moments, rtol, atol, method) -> SimulationResult:
         for key, value in (("t", piece.t_s), ("ang", ang), ("vel", vel), ("acc", acc), ("tau", tau),
                            ("out", out), ("heel", _heel_heights(piece, model)),
                            ("flat", np.full(piece.t_s.size, fc is not None and
-                                            fc.segment in model.phase(eq.phase).locked_rad))):
+                                            fc.segment in model.phase(eq.phase).locked_rad)),
+                           ("ground", np.full(piece.t_s.size, model.root == "pinned" or
+                                              bool(model.phase(eq.phase).contacts)))):
             rows[key].append(value)
         phases += [eq.phase] * piece.t_s.size
     cat = {k: np.concatenate(v) for k, v in rows.items()}
@@ -218,7 +220,7 @@ def assemble(model, run: Run, moments, rtol, atol, method) -> SimulationResult:
     bw = model.total_mass_kg * model.gravity_mps2
     with np.errstate(divide="ignore", invalid="ignore"):
         cop = np.where(np.abs(grf[:, 1]) > 1e-6 * bw, out[:, 2] / grf[:, 1], np.nan) + model.root_origin_m[0]
-    warnings = physical_warnings(model, cat["t"], grf, cop, cat["flat"], cat["ang"],
+    warnings = physical_warnings(model, cat["t"], grf, cop, cat["ground"], cat["flat"], cat["ang"],
                                  cat["heel"] if fc is not None else None)
     return SimulationResult(
         model=model, t_s=cat["t"], angles_rad=cat["ang"], velocities_rps=cat["vel"],

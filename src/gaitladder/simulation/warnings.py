@@ -55,7 +55,7 @@ class SimWarning:
         return self.text
 
 
-def physical_warnings(model, t, grf, cop, foot_locked, angles, heel_y_m) -> tuple[SimWarning, ...]:
+def physical_warnings(model, t, grf, cop, on_ground, foot_locked, angles, heel_y_m) -> tuple[SimWarning, ...]:
     """The warnings of one sampled simulation.
 
     Parameters
@@ -64,6 +64,8 @@ def physical_warnings(model, t, grf, cop, foot_locked, angles, heel_y_m) -> tupl
     t : (N,) s
     grf : (N, 2) N
     cop : (N,) m (NaN where undefined)
+    on_ground : (N,) bool
+        Whether the body touches the ground (a pinned root or a phase with contacts): the GRF check applies.
     foot_locked : (N,) bool
         Whether the stance foot (``foot_contact.segment``) is locked at each sample.
     angles : (N, S) rad, every segment
@@ -71,7 +73,7 @@ def physical_warnings(model, t, grf, cop, foot_locked, angles, heel_y_m) -> tupl
         World height of the stance heel (``foot_contact.heel_m``); None without a foot contact.
     """
     out = []
-    neg = np.flatnonzero(grf[:, 1] < 0)
+    neg = np.flatnonzero(np.asarray(on_ground, dtype=bool) & (grf[:, 1] < 0))
     if neg.size:
         out.append(SimWarning("negative_vertical_grf", float(t[neg[0]]),
                               f"vertical GRF is negative from t = {t[neg[0]]:.3f} s: the foot would lift off",

@@ -148,7 +148,7 @@ class _Runner:
         out = eq.outputs_p(q, qd, qdd, subject)
         transition = eq.model.transition_from(eq.phase)
         switch = (ca.SX(0) if transition is None
-                  else switching_expression(eq, transition, q, qd, qdd, p=subject))
+                  else switching_expression(eq, transition, q, qd, qdd, p=subject, tau=tau))
         rows = ca.vertcat(switch, qdd, out, eq.parametric.angles(q), tau, _heel_height(eq, q, subject))
         hoisted, consts, const_exprs = ca.extract_parametric(ca.vertcat(qdd, rows), subject)
         consts = ca.vertcat(*consts) if isinstance(consts, list) else consts
