@@ -68,7 +68,7 @@ def test_heel_strike_with_impact_in_a_simulation():
     assert np.max(np.abs(energy[:before + 1] - energy[0])) < 1e-6 * abs(energy[0])  # conserved before it
     eq = derive(model, "double")
     heel = eq.point_names.index("swing_shank.heel")
-    q = np.column_stack([np.zeros((res.t_s.size, 2)), res.angles_rad])  # root pinned at 0 by the foot contact
+    q = np.column_stack([res.root_m, res.angles_rad])
     heights = [float(np.asarray(eq.points_fn(qq))[1, heel]) for qq in q[after:]]
     assert np.max(np.abs(heights)) < 1e-6  # the heel stays on the ground after the strike
 
@@ -108,3 +108,6 @@ def test_toe_off_fires_where_the_vertical_grf_crosses_zero_and_flight_is_ballist
         acc = np.diff(com_y, 2) / np.diff(res.t_s[flight])[:-1] ** 2
         np.testing.assert_allclose(acc, -model.gravity_mps2, rtol=1e-4)  # only gravity acts in flight
         np.testing.assert_allclose(res.grf_n[flight], 0.0, atol=1e-9)
+        on_ground = res.t_s < event.time_s
+        np.testing.assert_allclose(res.root_m[on_ground], 0.0, atol=1e-9)  # the pinned foot stays put ...
+        assert res.root_m[-1, 1] > 1e-3  # ... until it leaves the ground

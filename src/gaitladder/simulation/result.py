@@ -63,6 +63,11 @@ class SimulationResult:
         event; -1: integration failed (the samples stop where it failed).
     message : str
         Why the integration ended.
+    root_m : ndarray, shape (N, 2), or None
+        World position of the root joint, m: ``root_origin_m`` for a pinned
+        root, the ``root_x``, ``root_y`` coordinates on a free base.
+    root_velocity_mps : ndarray, shape (N, 2), or None
+        Its velocity, m/s (zero for a pinned root).
     """
 
     model: ModelDescription
@@ -84,6 +89,8 @@ class SimulationResult:
     method: str
     status: int = STATUS_FINISHED
     message: str = "the end of the duration was reached"
+    root_m: np.ndarray | None = None
+    root_velocity_mps: np.ndarray | None = None
 
     @property
     def success(self) -> bool:
@@ -158,6 +165,15 @@ def _piece_rows(piece: Piece, moments, n_segments: int):
     return r[1:1 + n].T, r[1 + n:8 + n].T, r[8 + n:8 + n + n_segments].T, r[8 + n + n_segments:tau_end].T
 
 
+def _root_motion(piece: Piece, model):
+    """Root joint position (N, 2), m, and velocity (N, 2), m/s, of a piece."""
+    eq, size = piece.eq, piece.t_s.size
+    if "root_x" not in eq.coordinates:
+        return np.tile(np.asarray(model.root_origin_m, dtype=float), (size, 1)), np.zeros((size, 2))
+    i, j = eq.coordinates.index("root_x"), eq.coordinates.index("root_y")
+    return piece.states[:, [i, j]], piece.states[:, [eq.n + i, eq.n + j]]
+
+
 def _heel_heights(piece: Piece, model) -> np.ndarray:
     """World height (m) of the stance heel at the piece's samples (the ground where the foot is locked)."""
     fc = model.foot_contact
@@ -192,7 +208,8 @@ def assemble(model, run: Run, moments, rtol, atol, method) -> SimulationResult:
     m, s = len(model.moment_joints), len(names)
     rows = {"t": [np.empty(0)], "ang": [np.empty((0, s))], "vel": [np.empty((0, s))], "acc": [np.empty((0, s))],
             "tau": [np.empty((0, m))], "out": [np.empty((0, len(OUTPUT_NAMES)))], "heel": [np.empty(0)],
-            "flat": [np.empty(0, dtype=bool)], "ground": [np.empty(0, dtype=bool)]}
+            "flat": [np.empty(0, dtype=bool)], "ground": [np.empty(0, dtype=bool)],
+            "root": [np.empty((0, 2))], "root_v": [np.empty((0, 2))]}
     fc = model.foot_contact
     phases = []
     for piece in run.pieces:
@@ -211,7 +228,8 @@ def assemble(model, run: Run, moments, rtol, atol, method) -> SimulationResult:
                            ("flat", np.full(piece.t_s.size, fc is not None and
                                             fc.segment in model.phase(eq.phase).locked_rad)),
                            ("ground", np.full(piece.t_s.size, model.root == "pinned" or
-                                              bool(model.phase(eq.phase).contacts)))):
+                                              bool(model.phase(eq.phase).contacts))),
+                           *zip(("root", "root_v"), _root_motion(piece, model))):
             rows[key].append(value)
         phases += [eq.phase] * piece.t_s.size
     cat = {k: np.concatenate(v) for k, v in rows.items()}
@@ -227,4 +245,5 @@ def assemble(model, run: Run, moments, rtol, atol, method) -> SimulationResult:
         accelerations_rps2=cat["acc"], moments_nm=cat["tau"], grf_n=grf, cop_x_m=cop,
         com_m=out[:, 3:5], kinetic_energy_j=out[:, 5], potential_energy_j=out[:, 6],
         phase=tuple(phases), events=tuple(run.events), warnings=warnings,
-        rtol=rtol, atol=atol, method=method, status=run.status, message=run.message)
+        rtol=rtol, atol=atol, method=method, status=run.status, message=run.message,
+        root_m=cat["root"], root_velocity_mps=cat["root_v"])
