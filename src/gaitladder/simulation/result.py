@@ -169,7 +169,7 @@ def _root_motion(piece: Piece, model):
     """Root joint position (N, 2), m, and velocity (N, 2), m/s, of a piece."""
     eq, size = piece.eq, piece.t_s.size
     if "root_x" not in eq.coordinates:
-        return np.tile(np.asarray(model.root_origin_m, dtype=float), (size, 1)), np.zeros((size, 2))
+        return np.broadcast_to(np.asarray(model.root_origin_m, dtype=float), (size, 2)), np.zeros((size, 2))
     i, j = eq.coordinates.index("root_x"), eq.coordinates.index("root_y")
     return piece.states[:, [i, j]], piece.states[:, [eq.n + i, eq.n + j]]
 

@@ -207,13 +207,13 @@ class _Runner:
     def samples(self, times, states, spline_p):
         """Rows (R, N) at ``times`` (N,) and ``states`` (N, 2n).
 
-        The mapped function is built for N rounded up to a multiple of
-        ``_MAP_BUCKET`` (the tail padded with the last sample), so the odd
+        The mapped function is built for N > ``_MAP_BUCKET`` rounded up to a multiple
+        of ``_MAP_BUCKET`` (the tail padded with the last sample), so the odd
         lengths a new subject's switch time produces reuse a few maps instead
         of building one each (~4 ms).
         """
         nn = times.size
-        size = -(-nn // _MAP_BUCKET) * _MAP_BUCKET
+        size = nn if nn <= _MAP_BUCKET else -(-nn // _MAP_BUCKET) * _MAP_BUCKET
         if size not in self._maps:
             fn = self.sample_fn.map(f"gl_samples_{size}", "serial", size, [2], [])
             self._maps[size] = self._buffered(fn, [size, 2 * self.n * size, self.n_spline], self.n_rows * size)
@@ -221,9 +221,10 @@ class _Runner:
                 self._maps.pop(next(iter(self._maps)))
         (a_t, a_x, a_p), res, (_, ev) = self._maps[size]
         a_t[:nn] = times
-        a_t[nn:] = times[-1]
         a_x[:nn * 2 * self.n] = states.ravel()
-        a_x[nn * 2 * self.n:] = np.tile(states[-1], size - nn)
+        if size > nn:  # pad with the last sample (its rows are dropped)
+            a_t[nn:] = times[-1]
+            a_x[nn * 2 * self.n:].reshape(size - nn, 2 * self.n)[:] = states[-1]
         a_p[:] = spline_p
         ev()
         return res[:nn * self.n_rows].reshape(nn, self.n_rows).T.copy()
