@@ -245,3 +245,121 @@ def test_closed_chain_zero_moment_run_conserves_energy_with_small_drift():
     assert drift < 1e-8 and pos < 1e-6 and vel < 1e-6
     assert np.ptp(outs[:, 5]) > 0.05 * abs(energy[0])  # energy really flows
     assert np.ptp(y[0]) > 0.1  # the base really moves: the constraint is not trivially held
+
+
+def test_double_support_closed_loop_of_model_5():
+    """Stance MTP and swing heel on the ground (two contacts on different segments): a closed loop that holds."""
+    model = _free(build_model(5, **PAPER), [("stance_foot", "mtp"), ("swing_foot", "heel")])
+    eq = derive(model, "stance")
+    assert len(eq.multiplier_names) == 4 and eq.n == 9  # root x, y and seven segment angles
+    names = eq.coordinates
+    q = np.zeros(eq.n)
+    for seg, angle in (("stance_foot", -0.1), ("stance_shank", 0.3), ("stance_thigh", 0.2), ("hat", 0.0),
+                       ("swing_thigh", -0.35), ("swing_shank", -0.4), ("swing_foot", 0.1)):
+        q[names.index(seg)] = angle
+    rng = np.random.default_rng(4)
+    jac = np.asarray(eq.parametric.extra["constraint_residuals_p"].jacobian()(q, np.zeros(eq.n), np.zeros(4),
+                                                                              eq.params, 0, 0)[0])
+    null = np.linalg.svd(jac)[2][np.linalg.matrix_rank(jac):].T  # velocities that keep both contacts still
+    assert null.shape[1] == eq.n - 4
+    qd = null @ rng.normal(size=null.shape[1])
+    anchors = np.asarray(eq.points_fn(q))[:, [eq.point_names.index("stance_foot.mtp"),
+                                              eq.point_names.index("swing_foot.heel")]].T.ravel()
+    tau = np.zeros(len(eq.moment_joints))
+    y0 = np.concatenate([q, qd])
+    n = eq.n
+    sol = solve_ivp(lambda t, y: np.concatenate([y[n:], np.asarray(eq.accel_fn(y[:n], y[n:], tau)).ravel()]),
+                    (0.0, 0.2), y0, method="DOP853", rtol=1e-12, atol=1e-12, dense_output=True)
+    assert sol.status == 0
+    worst_pos, energies = 0.0, []
+    bw = model.total_mass_kg * model.gravity_mps2
+    for t in np.linspace(0.0, 0.2, 41):
+        y = sol.sol(t)
+        pos, vel = (np.asarray(v).ravel() for v in eq.constraint_residuals_fn(y[:n], y[n:], anchors))
+        worst_pos = max(worst_pos, np.max(np.abs(pos)), np.max(np.abs(vel)))
+        qdd = np.asarray(eq.accel_fn(y[:n], y[n:], tau)).ravel()
+        out = np.asarray(eq.outputs_fn(y[:n], y[n:], qdd)).ravel()
+        energies.append(out[5] + out[6])
+        contact = dict(zip(eq.contact_output_names, np.asarray(eq.contact_outputs_fn(y[:n], y[n:], tau)).ravel()))
+        # Only gravity and the two contacts act: their forces are the whole-body M (a_COM + g).
+        assert abs(contact["grf_x_N"] - out[0]) < 1e-8 * bw and abs(contact["grf_y_N"] - out[1]) < 1e-8 * bw
+        assert contact["grf_y_N"] == pytest.approx(contact["stance_foot.mtp.grf_y_N"]
+                                                   + contact["swing_foot.heel.grf_y_N"], rel=1e-12)
+    energies = np.array(energies)
+    print(f"double support: contact drift {worst_pos:.1e}, energy drift {np.ptp(energies) / abs(energies[0]):.1e}")
+    assert worst_pos < 1e-6
+    assert np.ptp(energies) < 1e-8 * abs(energies[0])
+    assert np.ptp(sol.y[names.index("hat")]) > 1e-3  # it moves
+
+
+def _momenta(eq, model, q, qd):
+    """Linear momentum (2,) and angular momentum about the world origin of the whole body (kg m/s, kg m^2/s)."""
+    import casadi as ca
+    qs, qds = ca.SX.sym("q", eq.n), ca.SX.sym("qd", eq.n)
+    pts, ang = eq.points_fn(qs), eq.angles_fn(qs)
+    lin, h = ca.SX.zeros(2), ca.SX(0)
+    for i, s in enumerate(model.segments):
+        r = pts[:, eq.point_names.index(f"{s.name}.com")]
+        v = ca.jtimes(r, qs, qds)
+        lin += s.mass_kg * v
+        h += s.mass_kg * (r[0] * v[1] - r[1] * v[0]) + s.inertia_kgm2 * ca.jtimes(ang[i], qs, qds)
+    out = ca.Function("momenta", [qs, qds], [lin, h])(q, qd)
+    return np.asarray(out[0]).ravel(), float(out[1])
+
+
+def test_impact_onto_a_contact_stops_it_conserves_angular_momentum_about_it_and_loses_energy():
+    """The classic touch-down: a rigid plastic impact at one point keeps the angular momentum about that point."""
+    model = _arm(free=True)
+    eq = derive(model, "stance")
+    rng = np.random.default_rng(8)
+    for _ in range(10):
+        q, _ = _arm_state(*rng.uniform(-1.5, 1.5, 2), 0.0, 0.0)  # the tip at the origin
+        qd_minus = rng.uniform(-3.0, 3.0, eq.n)  # arbitrary: the tip moves into (or along) the ground
+        qd_plus, impulse = (np.asarray(v).ravel() for v in eq.impact_fn(q, qd_minus))
+        pos, vel = (np.asarray(v).ravel() for v in eq.constraint_residuals_fn(q, qd_plus, [0.0, 0.0]))
+        assert np.max(np.abs(vel)) < 1e-12 * max(1.0, np.max(np.abs(qd_minus)))
+        lin_m, h_m = _momenta(eq, model, q, qd_minus)
+        lin_p, h_p = _momenta(eq, model, q, qd_plus)
+        assert abs(h_p - h_m) < 1e-12 * max(1.0, abs(h_m))  # the impulse acts at the origin: no moment about it
+        np.testing.assert_allclose(lin_p - lin_m, impulse, rtol=0, atol=1e-12 * max(1.0, np.max(np.abs(lin_m))))
+        ke = [np.asarray(eq.outputs_fn(q, v, np.zeros(eq.n))).ravel()[5] for v in (qd_minus, qd_plus)]
+        assert ke[1] <= ke[0] + 1e-12 and ke[0] - ke[1] > 1e-6  # a plastic impact dissipates
+        # Already at rest at the contact: nothing happens.
+        again, nothing = (np.asarray(v).ravel() for v in eq.impact_fn(q, qd_plus))
+        np.testing.assert_allclose(again, qd_plus, rtol=0, atol=1e-12)
+        assert np.max(np.abs(nothing)) < 1e-10
+
+
+@pytest.mark.parametrize("case", ["model3_heel_mtp", "arm_tip", "model5_double_support"])
+def test_newton_euler_with_the_contact_forces_needs_nothing_at_the_free_root(case):
+    """Each contact's force (not only their sum) is physical: applied as loads, Newton-Euler balances every segment.
+
+    The free root joint then carries no force and no moment, and the joint moments are the inputs.
+    """
+    from gaitladder.dynamics.inverse import inverse_dynamics
+    if case == "model3_heel_mtp":
+        model = _free_model3()
+    elif case == "arm_tip":
+        model = _arm(free=True)
+    else:
+        model = _free(build_model(5, **PAPER), [("stance_foot", "mtp"), ("swing_foot", "heel")])
+    eq = derive(model, "stance")
+    rng = np.random.default_rng(21)
+    bw = model.total_mass_kg * model.gravity_mps2
+    for _ in range(10):
+        q, qd = rng.uniform(-0.8, 0.8, eq.n), rng.uniform(-3.0, 3.0, eq.n)  # any state: the forces are those of it
+        tau = rng.uniform(-80.0, 80.0, len(eq.moment_joints))
+        qdd = np.asarray(eq.kkt_fn(q, qd, tau)[0]).ravel()
+        out = dict(zip(eq.contact_output_names, np.asarray(eq.contact_outputs_fn(q, qd, tau)).ravel()))
+        forces = {c: [out[f"{c}.grf_x_N"], out[f"{c}.grf_y_N"]] for c in eq.contacts}
+        idr = inverse_dynamics(model, q[2:], qd[2:], qdd[2:], phase="stance", root_m=q[:2],
+                               root_acceleration_mps2=qdd[:2], external_forces_n=forces)
+        assert np.max(np.abs(idr.grf_n)) < 1e-9 * bw and np.max(np.abs(idr.ground_moment_nm)) < 1e-9 * bw
+        np.testing.assert_allclose(idr.moments_nm[0], tau, rtol=0, atol=1e-9 * bw)
+        # And the check can fail: a wrong split between the contacts leaves a load at the root.
+        if len(forces) == 2:
+            a, b = eq.contacts
+            wrong = {a: np.add(forces[a], [0.0, 10.0]), b: np.subtract(forces[b], [0.0, 10.0])}
+            bad = inverse_dynamics(model, q[2:], qd[2:], qdd[2:], phase="stance", root_m=q[:2],
+                                   root_acceleration_mps2=qdd[:2], external_forces_n=wrong)
+            assert np.max(np.abs(bad.ground_moment_nm)) > 1.0 or np.max(np.abs(bad.moments_nm[0] - tau)) > 1.0

@@ -3,11 +3,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 import functools
+from typing import Mapping
 
 import casadi as ca
 import numpy as np
 
 from gaitladder.dynamics.linalg import ldl_solve
+from gaitladder.frozen import FrozenMap
 
 OUTPUT_NAMES = ("grf_x_N", "grf_y_N", "cop_moment_Nm", "com_x_m", "com_y_m", "kinetic_energy_J",
                 "potential_energy_J")
@@ -63,7 +65,7 @@ class ParametricEquations:
     outputs_p: ca.Function
     points_p: ca.Function
     angles: ca.Function
-    extra: dict = field(default_factory=dict)
+    extra: Mapping = field(default_factory=FrozenMap)
 
     @functools.cached_property
     def accel_sx_p_fn(self) -> ca.Function:
@@ -87,7 +89,7 @@ class ParametricEquations:
     @classmethod
     def from_json(cls, data: dict) -> "ParametricEquations":
         funcs = {name: ca.Function.deserialize(data[name]) for name in PARAMETRIC_FUNCTIONS}
-        extra = {k: ca.Function.deserialize(v) for k, v in data.get("extra", {}).items()}
+        extra = FrozenMap({k: ca.Function.deserialize(v) for k, v in data.get("extra", {}).items()})
         return cls(structure_key=data["structure_key"], phase=data["phase"],
                    coordinates=tuple(data["coordinates"]), moment_joints=tuple(data["moment_joints"]),
                    parameter_names=tuple(data["parameter_names"]), point_names=tuple(data["point_names"]),
@@ -112,12 +114,14 @@ class PhaseEquations:
     moment_joints : tuple of str
         Joints whose moments (N*m) form ``tau``; ``m = len(moment_joints)``.
     implicit : casadi.Function
-        ``(q, qd, qdd, tau) -> M q'' - f`` (n,).
+        ``(q, qd, qdd, tau) -> M q'' - f`` (n,): the unconstrained part; in a contact phase the
+        residual with the multipliers is :attr:`contact_implicit`.
     mass_fn, forcing_fn : casadi.Function
         ``q -> M`` (n, n), kg*m^2, and ``(q, qd, tau) -> f`` (n,), N*m: generalised forces minus
         velocity and gravity terms.
     accel_fn : casadi.Function
-        ``(q, qd, tau) -> q''`` by a numerical QR solve (an MX linear-solve node).
+        ``(q, qd, tau) -> q''`` by a numerical QR solve (an MX linear-solve node); in a contact phase
+        of the KKT system, so these are the constrained accelerations.
     outputs_fn : casadi.Function
         ``(q, qd, qdd) -> [grf_x_N, grf_y_N, cop_moment_Nm, com_x_m, com_y_m, kinetic_J, potential_J]``.
     angles_fn : casadi.Function
@@ -268,6 +272,15 @@ class PhaseEquations:
     def contact_outputs_fn(self) -> ca.Function:
         """``(q, qd, tau) ->`` per-contact GRF (N) and COP x (m), then total GRF and COP: :attr:`contact_output_names`."""
         return self._contact_function("contact_outputs")
+
+    @property
+    def impact_fn(self) -> ca.Function:
+        """``(q, qd_minus) -> (qd_plus (n,), impulse (2C,))``: rigid plastic impact onto this phase's contacts.
+
+        ``qd_plus`` has every contact at rest; ``impulse`` is the ground's impulse on the body at each contact
+        (N*s; x0, y0, x1, y1, ...). For the ``"impact"`` reset of a transition into this phase.
+        """
+        return self._contact_function("contact_impact")
 
     @property
     def constraint_residuals_fn(self) -> ca.Function:

@@ -27,16 +27,15 @@ functions as constants.
 """
 from __future__ import annotations
 
-import functools
 import json
 
 import casadi as ca
-import numpy as np
 
 from gaitladder.dynamics import cache as _cache
 from gaitladder.dynamics.cache import CACHE_ENV, cache_dir
 from gaitladder.dynamics.equations import (OUTPUT_NAMES, ParametricEquations, PhaseEquations, bind)
 from gaitladder.dynamics.kinematics import forward_kinematics
+from gaitladder.frozen import FrozenMap
 from gaitladder.dynamics.linalg import ldl_solve
 from gaitladder.dynamics.parameters import (Geometry, parameter_names, parameter_values, structure_key,
                                             symbolic_geometry)
@@ -230,10 +229,18 @@ def numeric_symbolic(model, phase: str) -> dict:
     import sympy as sp
     sym = _lagrange(model, phase)
     values = {r: sp.Float(v) for r, v in zip(sym["raw"], parameter_values(model))}
-    lumped = {s: sp.Float(float(e.xreplace(values))) for s, e in sym["lumped"].items()}
+    lumped = {s: sp.Float(_cancelled_to_zero(e, values)) for s, e in sym["lumped"].items()}
     mass = sym["mass"].xreplace(lumped)
     forcing = sp.Matrix([sp.expand(e.xreplace(lumped)) for e in sym["forcing"]])
     return {**sym, "mass": mass, "forcing": forcing}
+
+
+def _cancelled_to_zero(expr, values) -> float:
+    """The value of a lumped sum, 0.0 where its terms cancel to rounding (e.g. a cross product of parallel vectors)."""
+    import sympy as sp
+    terms = [float(t.xreplace(values)) for t in sp.Add.make_args(expr)]
+    total = sum(terms)
+    return 0.0 if abs(total) <= 1e-13 * sum(abs(t) for t in terms) else total
 
 
 # --------------------------------------------------------------------------- compiling to CasADi
@@ -287,7 +294,7 @@ def derive_parametric(model, phase: str, key: str | None = None) -> ParametricEq
         structure_key=key or structure_key(model, phase), phase=phase, coordinates=coords, moment_joints=joints,
         parameter_names=names, point_names=tuple(named), implicit_p=implicit_p, mass_p=mass_p,
         forcing_p=forcing_p, accel_p=accel_p, outputs_p=outputs_p, points_p=points_p, angles=angles_fn,
-        extra=extra)
+        extra=FrozenMap(extra))
 
 
 def segment_angles(model, phase: str, q) -> dict:
