@@ -10,9 +10,15 @@ from gaitladder.dynamics.lagrange import derive
 from gaitladder.frozen import FrozenMap
 from gaitladder.model import Contact, ModelDescription, Phase, Segment, Transition
 from gaitladder.simulation import InitialState, simulate
-from gaitladder.simulation.state import contact_jacobian, impact_velocities
+from gaitladder.simulation.state import impact_velocities
 
 LEG_M = 0.9
+
+
+def _contact_jacobian(eq, q) -> np.ndarray:
+    """``J`` (2C, n): the contacts' velocities are ``J q'`` (columns: responses to unit rates)."""
+    anchors = np.zeros(2 * len(eq.contacts))
+    return np.column_stack([np.asarray(eq.constraint_residuals_fn(q, e, anchors)[1]).ravel() for e in np.eye(eq.n)])
 
 
 def _compass() -> ModelDescription:
@@ -41,7 +47,7 @@ def test_impact_stops_the_contacts_by_a_contact_impulse_and_loses_energy():
     for _ in range(5):
         qd_minus = rng.normal(size=5)
         qd_plus = impact_velocities(eq, q, qd_minus)
-        jac = contact_jacobian(eq, q)
+        jac = _contact_jacobian(eq, q)
         assert jac.shape == (4, 5)  # foot x, y; heel x, y
         np.testing.assert_allclose(jac @ qd_plus, 0.0, atol=1e-12)
         m = np.asarray(eq.mass_fn(q))

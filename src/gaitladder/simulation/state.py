@@ -100,36 +100,12 @@ def reset(transition, old_eq, new_eq, y) -> np.ndarray:
     return np.array([q[s] for s in new_eq.coordinates] + [qd[s] for s in new_eq.coordinates])
 
 
-def contact_jacobian(eq, q) -> np.ndarray:
-    """``Phi_q`` (r, n) of the contact rows of ``eq``'s phase at ``q``: contact point velocities = ``Phi_q q'``.
-
-    The rows are those of :func:`gaitladder.dynamics.constraints.contact_rows` (a second contact on one
-    segment pins only its y), so ``Phi_q`` has full row rank.
-    """
-    from gaitladder.dynamics.constraints import contact_rows
-    rows = contact_rows(eq.model, eq.phase)
-    pick = [2 * i + (0 if axis == "x" else 1) for i, _, _, axis in rows]
-    fn = eq.constraint_residuals_fn
-    anchors = np.zeros(2 * len({i for i, *_ in rows}))
-    # The velocity residual is linear in q': its columns are the responses to unit rates.
-    cols = [np.asarray(fn(q, e, anchors)[1]).ravel()[pick] for e in np.eye(eq.n)]
-    return np.column_stack(cols)
-
-
 def impact_velocities(eq, q, qd_minus) -> np.ndarray:
     """Rates (n,) just after a perfectly plastic rigid impact that brings ``eq``'s contacts to rest.
 
     Generalised momentum balance with the contact impulse ``P`` (N*s) through
-    the contacts' Jacobian ``J`` (:func:`contact_jacobian`), and no contact
-    velocity after the impact:
-
-        M (q'+ - q'-) = J^T P,    J q'+ = 0,
-
-    solved as one symmetric linear system. Kinetic energy cannot increase.
+    the contacts' Jacobian ``J``, and no contact velocity after the impact:
+    ``M (q'+ - q'-) = J^T P``, ``J q'+ = 0`` (``eq.impact_fn``, one linear
+    solve). Kinetic energy cannot increase.
     """
-    m = np.asarray(eq.mass_fn(q))
-    jac = contact_jacobian(eq, q)
-    n, r = m.shape[0], jac.shape[0]
-    kkt = np.block([[m, jac.T], [jac, np.zeros((r, r))]])
-    rhs = np.concatenate([m @ np.asarray(qd_minus, dtype=float), np.zeros(r)])
-    return np.linalg.solve(kkt, rhs)[:n]
+    return np.asarray(eq.impact_fn(q, qd_minus)[0], dtype=float).ravel()
