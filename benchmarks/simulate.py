@@ -9,7 +9,8 @@ speed the relative energy drift of a zero-moment Model 5 run at the same
 (a mass and height not seen before, so new parameters but the same structure:
 no derivation, no C compile) against a warm repeat of one subject, Model 5.
 
-Run: ``python benchmarks/simulate.py [--repeats 50] [--method cvodes|DOP853]``.
+Run: ``python benchmarks/simulate.py [--repeats 50] [--method cvodes|DOP853] [--clock wall|cpu]``
+(``cpu``: process time, steadier than wall time on a loaded shared machine).
 """
 from __future__ import annotations
 
@@ -29,6 +30,8 @@ from gaitladder.reference.gait_table import PAPER_DURATION_S, model_reference
 from gaitladder.simulation.simulator import default_tolerances, simulate
 
 N_NODES = 21
+CLOCK = {"wall": time.perf_counter, "cpu": time.process_time}
+_clock = time.perf_counter
 MASS_KG, HEIGHT_M = 80.0, 1.8
 
 
@@ -44,14 +47,14 @@ def _time(model, moments, initial, repeats: int, method: str):
     def run():
         return simulate(model, moments=moments, initial=initial, duration_s=PAPER_DURATION_S, method=method)
 
-    start = time.perf_counter()
+    start = _clock()
     result = run()  # derivation, compilation, integrator set-up: one-off, not in the statistics
-    first_s = time.perf_counter() - start
+    first_s = _clock() - start
     times_s = []
     for _ in range(repeats):
-        start = time.perf_counter()
+        start = _clock()
         run()
-        times_s.append(time.perf_counter() - start)
+        times_s.append(_clock() - start)
     return result, first_s, np.asarray(times_s)
 
 
@@ -60,13 +63,13 @@ def _new_subject_ratio(repeats: int, method: str):
     ref_model, moments, initial = _case(5)
     warm, new = [], []
     for k in range(repeats):
-        start = time.perf_counter()
+        start = _clock()
         simulate(ref_model, moments=moments, initial=initial, duration_s=PAPER_DURATION_S, method=method)
-        warm.append(time.perf_counter() - start)
-        start = time.perf_counter()
+        warm.append(_clock() - start)
+        start = _clock()
         model = build_model(5, mass_kg=55.0 + 0.917 * k, height_m=1.55 + 0.00731 * k)
         simulate(model, moments=moments, initial=initial, duration_s=PAPER_DURATION_S, method=method)
-        new.append(time.perf_counter() - start)
+        new.append(_clock() - start)
     return float(np.median(new)), float(np.median(warm))
 
 
@@ -98,7 +101,10 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=50, help="timed simulations per model (>= 20)")
     parser.add_argument("--method", default="cvodes", help="simulate(method=...): cvodes or a solve_ivp method")
+    parser.add_argument("--clock", choices=tuple(CLOCK), default="wall", help="wall time or process (CPU) time")
     args = parser.parse_args(argv)
+    global _clock
+    _clock = CLOCK[args.clock]
     if args.repeats < 20:
         print("error: --repeats must be >= 20 so the median and IQR mean something", file=sys.stderr)
         return 2
@@ -107,7 +113,7 @@ def main(argv=None) -> int:
           f"{os.cpu_count()} CPUs, load average {'/'.join(f'{x:.2f}' for x in os.getloadavg())}")
     print(f"python {platform.python_version()}, casadi {casadi.__version__}, numpy {np.__version__}, "
           f"scipy {scipy.__version__}")
-    print(f"method {args.method}, rtol {rtol:g}, atol {atol:g}, {args.repeats} runs per model, "
+    print(f"method {args.method}, {args.clock} clock, rtol {rtol:g}, atol {atol:g}, {args.repeats} runs per model, "
           f"{PAPER_DURATION_S} s simulated, {N_NODES} moment nodes (Winter's)")
     for number in (3, 4, 5):
         model, moments, initial = _case(number)
