@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import numpy as np
-import pytest
 from scipy.linalg import null_space
 
 from gaitladder.dynamics.actuation import MomentSchedule
