@@ -5,9 +5,12 @@ simulated ``--repeats`` times from Winter's reference initial state under
 Winter's reference moments as 21 nodes (so Models 4 and 5 raise the heel).
 Prints the median and interquartile range (ms), the machine, and beside the
 speed the relative energy drift of a zero-moment Model 5 run at the same
-(default) tolerances, so accuracy is visible next to speed.
+(default) tolerances, so accuracy is visible next to speed. Last, a new subject
+(a mass and height not seen before, so new parameters but the same structure:
+no derivation, no C compile) against a warm repeat of one subject, Model 5.
 
-Run: ``python benchmarks/simulate.py [--repeats 50] [--method cvodes|DOP853]``.
+Run: ``python benchmarks/simulate.py [--repeats 50] [--method cvodes|DOP853] [--clock wall|cpu]``
+(``cpu``: process time, steadier than wall time on a loaded shared machine).
 """
 from __future__ import annotations
 
@@ -27,6 +30,8 @@ from gaitladder.reference.gait_table import PAPER_DURATION_S, model_reference
 from gaitladder.simulation.simulator import default_tolerances, simulate
 
 N_NODES = 21
+CLOCK = {"wall": time.perf_counter, "cpu": time.process_time}
+_clock = time.perf_counter
 MASS_KG, HEIGHT_M = 80.0, 1.8
 
 
@@ -42,15 +47,30 @@ def _time(model, moments, initial, repeats: int, method: str):
     def run():
         return simulate(model, moments=moments, initial=initial, duration_s=PAPER_DURATION_S, method=method)
 
-    start = time.perf_counter()
+    start = _clock()
     result = run()  # derivation, compilation, integrator set-up: one-off, not in the statistics
-    first_s = time.perf_counter() - start
+    first_s = _clock() - start
     times_s = []
     for _ in range(repeats):
-        start = time.perf_counter()
+        start = _clock()
         run()
-        times_s.append(time.perf_counter() - start)
+        times_s.append(_clock() - start)
     return result, first_s, np.asarray(times_s)
+
+
+def _new_subject_ratio(repeats: int, method: str):
+    """Median wall times (s) of Model 5 simulations of new subjects (build_model + simulate) and of a warm repeat."""
+    ref_model, moments, initial = _case(5)
+    warm, new = [], []
+    for k in range(repeats):
+        start = _clock()
+        simulate(ref_model, moments=moments, initial=initial, duration_s=PAPER_DURATION_S, method=method)
+        warm.append(_clock() - start)
+        start = _clock()
+        model = build_model(5, mass_kg=55.0 + 0.917 * k, height_m=1.55 + 0.00731 * k)
+        simulate(model, moments=moments, initial=initial, duration_s=PAPER_DURATION_S, method=method)
+        new.append(_clock() - start)
+    return float(np.median(new)), float(np.median(warm))
 
 
 def _energy_drift(method: str) -> float:
@@ -81,7 +101,10 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=50, help="timed simulations per model (>= 20)")
     parser.add_argument("--method", default="cvodes", help="simulate(method=...): cvodes or a solve_ivp method")
+    parser.add_argument("--clock", choices=tuple(CLOCK), default="wall", help="wall time or process (CPU) time")
     args = parser.parse_args(argv)
+    global _clock
+    _clock = CLOCK[args.clock]
     if args.repeats < 20:
         print("error: --repeats must be >= 20 so the median and IQR mean something", file=sys.stderr)
         return 2
@@ -90,7 +113,7 @@ def main(argv=None) -> int:
           f"{os.cpu_count()} CPUs, load average {'/'.join(f'{x:.2f}' for x in os.getloadavg())}")
     print(f"python {platform.python_version()}, casadi {casadi.__version__}, numpy {np.__version__}, "
           f"scipy {scipy.__version__}")
-    print(f"method {args.method}, rtol {rtol:g}, atol {atol:g}, {args.repeats} runs per model, "
+    print(f"method {args.method}, {args.clock} clock, rtol {rtol:g}, atol {atol:g}, {args.repeats} runs per model, "
           f"{PAPER_DURATION_S} s simulated, {N_NODES} moment nodes (Winter's)")
     for number in (3, 4, 5):
         model, moments, initial = _case(number)
@@ -101,6 +124,9 @@ def main(argv=None) -> int:
               f"(first call incl. derivation/compilation {first_s:5.2f} s; "
               f"heel rise {'none' if switch is None else f'at {switch:.6f} s'})")
     print(f"energy drift, Model 5, zero moments, {PAPER_DURATION_S} s: {_energy_drift(args.method):.1e} relative")
+    new_s, warm_s = _new_subject_ratio(args.repeats, args.method)
+    print(f"Model 5 new subject (build_model + simulate): median {new_s * 1e3:.2f} ms vs warm {warm_s * 1e3:.2f} ms, "
+          f"ratio {new_s / warm_s:.2f}")
     return 0
 
 
