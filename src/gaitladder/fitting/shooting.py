@@ -1,22 +1,22 @@
-"""The ``shooting`` fit method: single shooting over the paper's own variables, fixed-step RK4 of the explicit dynamics inside CasADi, solved by IPOPT.
+"""The ``shooting`` transcription: single shooting over the paper's own variables, fixed-step RK4 of the explicit dynamics inside CasADi, over N phases.
 
 Decision variables are exactly the paper's: the initial angles and angular
 velocities of the free segments of the first phase and the moment nodes of
-every joint, plus (models 4, 5) the heel-rise switch time. The trajectory is
-not a decision variable: it is the RK4 integral of ``q'' = M(q)^-1 f(q, q',
-tau(t))`` (a numerical solve at every stage, never a symbolic inverse), so
-IPOPT sees only ``2 n + K m (+1)`` unknowns and CasADi differentiates through
-the whole integration (exact first and second derivatives).
+every joint, plus one switch time per phase transition. The trajectory is not
+a decision variable: it is the RK4 integral of ``q'' = M(q)^-1 f(q, q', tau(t))``
+(a straight-line LDL^T solve at every stage, never a symbolic inverse), so
+IPOPT sees only ``2 n + K m (+ switches)`` unknowns and CasADi differentiates
+through the whole integration (exact first and second derivatives).
 
 The cost is the collocation's, term for term: the per-point integrand is
-:meth:`gaitladder.fitting.collocation._Transcription._cost_function` itself (built on the
-same scales), evaluated at the RK4 grid points and step midpoints and integrated
-with Simpson's rule on every step. Two-phase problems carry the same rules as the
-collocation: the centre of pressure stays behind the MTP at every grid point of
-foot flat and reaches it at the switch (equality); the foot then starts flat and
-at rest (by construction: the heel-rise state is built from the foot-flat end
-state, as the simulator does) and stays heel-up (foot angle <= 0) at every grid
-point after.
+:func:`gaitladder.fitting.cost.point_cost_function`, evaluated at the RK4 grid
+points and step midpoints and integrated with Simpson's rule on every step. The
+phase rules come from the same phase plan as the collocation's: the event that
+ends a phase holds at every grid point of it (for ``cop_reaches_mtp``: the COP
+behind the MTP) and is met at the switch (equality); a segment freed at a switch
+starts at its locked angle, at rest (by construction: the next phase's state is
+built from the previous one's end state, as the simulator does); a free stance
+foot stays heel-up (foot angle <= 0) at every grid point.
 
 Step count: ``STEPS_PER_INTERVAL * options.n_intervals`` RK4 steps over the
 window (split between phases in proportion to their durations; 60 by default,
@@ -32,15 +32,15 @@ fixed linear map of the nodes) so that a moment at a symbolic time stays cheap.
 """
 from __future__ import annotations
 
-import dataclasses
-
 import casadi as ca
 import numpy as np
 
-from gaitladder.fitting import collocation as _f
-from gaitladder.dynamics.actuation import _bspline, _coefficient_map, node_times
-from gaitladder.dynamics.lagrange import derive
-from gaitladder.simulation.simulator import InitialState
+from gaitladder.dynamics.actuation import _bspline, _coefficient_map
+from gaitladder.fitting.cost import (REFERENCE_NODES, cost_weights, full_selection, point_cost_function,
+                                     reference_matrix)
+from gaitladder.fitting.guess import Guess
+from gaitladder.fitting.transcription import (EVENTS, CompiledNLP, compiled, contact_parameters, initial_from,
+                                              model_key, phase_plan, structural_options)
 
 STEPS_PER_INTERVAL = 1
 """RK4 steps per collocation mesh interval (``FitOptions.n_intervals``); 60 intervals -> 60 steps of 6 ms."""
@@ -49,21 +49,12 @@ MIN_PHASE_STEPS = 4
 MAX_STEP_RATIO = 1.5
 """Re-split the steps between the phases when their step lengths differ by more than this factor."""
 MAX_RESPLITS = 3
-REFERENCE_NODES = 73
-"""Nodes of the reference spline evaluated at (possibly symbolic) grid times -- the collocation's choice."""
-
-
-def _cost_ingredients(model, reference, opts):
-    """The collocation's scales and per-point cost function (one definition, in :mod:`gaitladder.fitting.collocation`)."""
-    return _f.cost_scales(model, reference), _f.point_cost_function(model, reference, opts)
+Q_SCALE, QD_SCALE = 1.0, 5.0
+"""Scales of the initial-state variables: rad, rad/s (moments are scaled by the body mass, N*m/kg)."""
 
 
 def _spline_value(t, coef, duration_s, n_nodes):
-    """The not-a-knot node interpolant at (SX) time ``t`` from its B-spline coefficients ``coef`` (K + 2, w): (w, 1).
-
-    The same B-spline form as :func:`gaitladder.dynamics.actuation.spline_basis`, applied to
-    precomputed coefficients.
-    """
+    """The not-a-knot node interpolant at (SX) time ``t`` from its B-spline coefficients ``coef`` (K + 2, w): (w, 1)."""
     x = t / (duration_s / (n_nodes - 1))
     row = ca.horzcat(*[_bspline(x - float(k), ca) for k in range(-1, n_nodes + 1)])
     return ca.mtimes(row, coef).T
@@ -73,343 +64,277 @@ def _steps(n):
     return max(MIN_PHASE_STEPS, int(round(n)))
 
 
-class _Shooting:
-    """One single-shooting NLP (fixed step counts per phase), in the interface ``fitting._Solver`` expects.
+class RK4Shooting:
+    """One single-shooting NLP of a phase plan with fixed step counts per phase."""
 
-    Attributes used by ``fitting._Solver``: :meth:`vector`, ``J``, ``g``, ``lbg``, ``ubg``.
-    """
-
-    def __init__(self, model, reference, opts, phases, steps):
-        self.model, self.ref, self.opts, self.phases, self.steps = model, reference, opts, phases, tuple(steps)
+    def __init__(self, model, reference, opts, plan, steps):
+        self.model, self.opts, self.plan, self.steps = model, opts, plan, tuple(steps)
         self.T = reference.duration_s
         self.names = model.segment_names
         self.S, self.m, self.K = len(self.names), len(model.moment_joints), opts.n_nodes
-        self.eqs = [derive(model, p) for p in phases]
-        self.two_phase = len(phases) == 2
-        self.sc, self._point_cost = _cost_ingredients(model, reference, opts)
-        a_r, v_r, tau_r = reference.at(node_times(self.T, REFERENCE_NODES))
-        self._ref_coef = ca.DM(_coefficient_map(REFERENCE_NODES) @ np.hstack([a_r, v_r, tau_r]))  # (Kr + 2, 2S + m)
+        self.n_switch = len(plan) - 1
+        self._cost = point_cost_function(model, opts)
         self._build()
 
-    # -- per-phase SX functions
-    def _selection(self, eq):
-        return _f.full_selection(self.model, eq)
+    def parameters(self, model, reference, opts) -> np.ndarray:
+        """The NLP parameter vector for ``model``'s subject, ``reference`` and ``opts``' weights."""
+        plan = phase_plan(model, tuple(s.name for s in self.plan))
+        refc = _coefficient_map(REFERENCE_NODES) @ reference_matrix(reference)
+        return np.concatenate([refc.ravel(order="F"), cost_weights(model, reference, opts),
+                               contact_parameters(model)] + [s.dyn.params for s in plan])
 
-    def _functions(self, eq):
-        """SX ``step(x, t, h, coef) -> [x+, x'(t)]`` (one RK4 step), ``slope(x, t, coef) -> x'`` and ``point(x, t, coef) -> [integrand, cop_gap_m]``.
-
-        ``coef`` (K + 2, m) are the B-spline coefficients of the moment
-        interpolant (a fixed linear map of the nodes), so a moment at a symbolic
-        time costs ``K + 2`` B-spline terms instead of the dense node basis.
-        """
-        n, K, m, T = eq.n, self.K, self.m, self.T
+    def _functions(self, spec):
+        """SX ``step(x, t, h, coef, p) -> [x+, x'(t)]``, ``slope(x, t, coef, p)`` and
+        ``point(x, t, coef, refc, w, p, c) -> [integrand, event gap]``."""
+        n, K, T, dyn = spec.eq.n, self.K, self.T, spec.dyn
         x, t, h = ca.SX.sym("x", 2 * n), ca.SX.sym("t"), ca.SX.sym("h")
-        coef = ca.SX.sym("coef", K + 2, m)
-
-        def tau(time):
-            return _spline_value(time, coef, T, K)
+        coef = ca.SX.sym("coef", K + 2, self.m)
+        p, c = ca.SX.sym("p", dyn.params.size), ca.SX.sym("c", 2)
+        refc = ca.SX.sym("refc", REFERENCE_NODES + 2, 2 * self.S + self.m)
+        w = ca.SX.sym("w", 2 * self.S + 4)
 
         def rhs(state, time):
-            return ca.vertcat(state[n:], eq.accel_sx_fn(state[:n], state[n:], tau(time)))
+            return ca.vertcat(state[n:], dyn.accel(state[:n], state[n:], _spline_value(time, coef, T, K), p))
 
         k1 = rhs(x, t)
         k2 = rhs(x + h / 2 * k1, t + h / 2)
         k3 = rhs(x + h / 2 * k2, t + h / 2)
         k4 = rhs(x + h * k3, t + h)
-        step = ca.Function("rk4", [x, t, h, coef], [x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4), k1])
-        slope = ca.Function("slope", [x, t, coef], [k1])
-
-        sel, off = self._selection(eq)
-        q, qd, u = x[:n], x[n:], tau(t)
-        ref = _spline_value(t, self._ref_coef, T, REFERENCE_NODES)
-        integrand = self._point_cost(ca.mtimes(ca.DM(sel), q) + ca.DM(off), ca.mtimes(ca.DM(sel), qd), u, ref, t)
-        fc = self.model.foot_contact
-        if fc is not None:
-            out = eq.outputs_fn(q, qd, eq.accel_sx_fn(q, qd, u))
-            bw = self.model.total_mass_kg * self.model.gravity_mps2
-            gap = (out[2] - fc.mtp_m[0] * out[1]) / bw  # (x_cop - x_mtp) * F_y / BW, m, as the collocation
+        step = ca.Function("rk4", [x, t, h, coef, p], [x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4), k1])
+        slope = ca.Function("slope", [x, t, coef, p], [k1])
+        sel, off = full_selection(self.model, spec.eq)
+        q, qd, u = x[:n], x[n:], _spline_value(t, coef, T, K)
+        ref = _spline_value(t, refc, T, REFERENCE_NODES)
+        integrand = self._cost(ca.mtimes(ca.DM(sel), q) + ca.DM(off), ca.mtimes(ca.DM(sel), qd), u, ref, t, w)
+        if spec.end_event is not None:
+            gap = EVENTS[spec.end_event](spec)(q, qd, dyn.accel(q, qd, u, p), p, c)
         else:
             gap = ca.SX(0)
-        point = ca.Function("point", [x, t, coef], [integrand, gap])
+        point = ca.Function("point", [x, t, coef, refc, w, p, c], [integrand, gap])
         return step, slope, point
 
-    # -- decision variables
     def _build(self):
-        sc = self.sc
-        eq0 = self.eqs[0]
-        n0 = eq0.n
-        self.q0 = ca.MX.sym("q0", n0)
-        self.qd0 = ca.MX.sym("qd0", n0)
-        self.nodes_s = ca.MX.sym("nodes", self.K, self.m)
-        self._coef = coef = ca.mtimes(ca.DM(_coefficient_map(self.K)), self.nodes_s * sc.tau)
+        S, m = self.S, self.m
+        self.P_refc = ca.MX.sym("refc", REFERENCE_NODES + 2, 2 * S + m)
+        self.P_w, self.P_c = ca.MX.sym("w", 2 * S + 4), ca.MX.sym("c", 2)
+        self.P_dyn = [ca.MX.sym(f"p{k}", s.dyn.params.size) for k, s in enumerate(self.plan)]
+        p_all = ca.vertcat(ca.vec(self.P_refc), self.P_w, self.P_c, *self.P_dyn)
+        mass = self.P_w[2 * S]
+        n0 = self.plan[0].eq.n
+        self.q0, self.qd0 = ca.MX.sym("q0", n0), ca.MX.sym("qd0", n0)
+        self.nodes_s = ca.MX.sym("nodes", self.K, m)
+        coef = ca.mtimes(ca.DM(_coefficient_map(self.K)), self.nodes_s * mass)
+        self._coef = coef
         blocks = [(self.q0, -np.inf, np.inf), (self.qd0, -np.inf, np.inf), (ca.vec(self.nodes_s), -10.0, 10.0)]
-        if self.two_phase:
-            self.ts = ca.MX.sym("t_switch")
-            blocks.append((self.ts, 0.01 * self.T, 0.99 * self.T))
-            edges = [0.0, self.ts, self.T]
-        else:
-            edges = [0.0, self.T]
-        self._blocks = blocks
+        self.ts = [ca.MX.sym(f"t_switch{k}") for k in range(self.n_switch)]
+        blocks += [(t, 0.01 * self.T, 0.99 * self.T) for t in self.ts]
+        edges = [0.0] + self.ts + [self.T]
         self.J = 0
         # An empty block keeps the constraint vector well-formed for unconstrained (one-phase) problems.
-        self.g, self.lbg, self.ubg = [ca.MX(0, 1)], [np.zeros(0)], [np.zeros(0)]
-        self.traj = []  # per phase: (eq, grid times MX (1, N+1), states MX (2n, N+1))
-        x = ca.vertcat(self.q0 * sc.q, self.qd0 * sc.qd)
-        for p, (eq, N) in enumerate(zip(self.eqs, self.steps)):
-            step, slope, point = self._functions(eq)
+        self.g, lbg, ubg = [ca.MX(0, 1)], [np.zeros(0)], [np.zeros(0)]
+
+        def constrain(expr, lb, ub):
+            self.g.append(ca.vec(expr))
+            lbg.append(np.full(expr.numel(), lb))
+            ubg.append(np.full(expr.numel(), ub))
+
+        for k in range(self.n_switch - 1):  # switches in order
+            constrain(self.ts[k + 1] - self.ts[k], 0.0, np.inf)
+        self.traj = []  # per phase: (spec, grid times MX (1, N+1), states MX (2n, N+1), point fn)
+        x = ca.vertcat(self.q0 * Q_SCALE, self.qd0 * QD_SCALE)
+        for p, (spec, N) in enumerate(zip(self.plan, self.steps)):
+            step, slope, point = self._functions(spec)
+            pd = self.P_dyn[p]
             t0, t1 = edges[p], edges[p + 1]
             h = (t1 - t0) / N
             grid = t0 + h * ca.DM(np.arange(N + 1)).T
             if p > 0:
-                x = self._carry(self.eqs[p - 1], eq, x)
+                x = self._carry(self.plan[p - 1], spec, x, constrain)
             xs, ks = [x], []
             for k in range(N):  # a plain loop of calls: its MX Hessian is ~20 % cheaper than a mapaccum's
-                x_next, k1 = step(xs[-1], grid[:, k], h, coef)
+                x_next, k1 = step(xs[-1], grid[:, k], h, coef, pd)
                 xs.append(x_next)
                 ks.append(k1)
-            ks.append(slope(xs[-1], grid[:, N], coef))
+            ks.append(slope(xs[-1], grid[:, N], coef, pd))
             X, KX = ca.horzcat(*xs), ca.horzcat(*ks)
-            # The cost is integrated by Simpson's rule on every step, with the state at the step's middle
-            # from the cubic Hermite interpolant of its ends (O(h^4), as RK4): the quadrature points are
-            # then the collocation's (ends and midpoints of 6 ms intervals), so the two costs agree;
-            # the ends alone (12 ms Simpson panels) misjudge the moment term by ~7 % on Model 1.
+            # Simpson's rule on every step, with the state at the step's middle from the cubic Hermite
+            # interpolant of its ends (O(h^4), as RK4): the quadrature points are then the collocation's.
             XM = (X[:, :N] + X[:, 1:]) / 2 + h / 8 * (KX[:, :N] - KX[:, 1:])
             tm = grid[:, :N] + h / 2
-            integrand, gap = point.map(N + 1)(X, grid, coef)
-            integrand_mid = point.map(N)(XM, tm, coef)[0]
+            args = (coef, self.P_refc, self.P_w, pd, self.P_c)
+            integrand, gap = point.map(N + 1)(X, grid, *args)
+            integrand_mid = point.map(N)(XM, tm, *args)[0]
             self.J = self.J + (ca.sum2(integrand[:, :N] + integrand[:, 1:]) + 4 * ca.sum2(integrand_mid)) * h / (6 * self.T)
-            if self.two_phase and p == 0:  # foot flat: COP behind the MTP, at it at the switch
-                self._constraint(gap[:, :N], -np.inf, 0.0)
-                self._constraint(gap[:, N], 0.0, 0.0)
-            if self.two_phase and p == 1:  # heel rise: the heel stays above the ground
-                fi = eq.coordinates.index(self.model.foot_contact.segment)
-                self._constraint(X[fi, 1:], -np.inf, 0.0)
-            self.traj.append((eq, grid, X))
+            if spec.end_event is not None:  # the event holds through the phase and is met at its end
+                constrain(gap[:, :N], -np.inf, 0.0)
+                constrain(gap[:, N], 0.0, 0.0)
+            if spec.heel_above_ground:
+                constrain(X[spec.eq.coordinates.index(self.model.foot_contact.segment), 1:], -np.inf, 0.0)
+            self.traj.append((spec, grid, X, point))
             x = X[:, N]
-        w = ca.vertcat(*[s for s, _, _ in self._blocks])
-        outs = [ca.horzcat(*[g for _, g, _ in self.traj])] + [X for _, _, X in self.traj]
-        self._trajectory_fn = ca.Function("trajectory", [w], outs)
-        if not self.two_phase:
+        w = ca.vertcat(*[s for s, _, _ in blocks])
+        self._w_mx, self._p_mx = w, p_all
+        outs = [ca.horzcat(*[g for _, g, _, _ in self.traj])] + [X for _, _, X, _ in self.traj]
+        self._trajectory_fn = ca.Function("trajectory", [w, p_all], outs)
+        g_all = ca.vertcat(*self.g)
+        if self.n_switch == 0:
             # With fixed grid times the whole NLP is expanded to one SX graph (the spline bases fold into
-            # constants): IPOPT's exact Hessian costs ~23 ms instead of ~130 ms in the MX virtual machine
-            # (Model 2, 60 steps), for ~5 s of symbolic construction -- worth it at hundreds of iterations.
-            # With a free switch time every grid time is symbolic and the SX construction takes ~35 s
-            # (Model 4) against ~3 s for MX at ~0.3 s per Hessian, so two-phase problems stay MX.
-            nlp = ca.Function("nlp", [w], [self.J, ca.vertcat(*self.g)]).expand()
-            self.w = ca.SX.sym("w", w.numel())
-            J, g = nlp(self.w)
-            self.J, self.g = J, [g]
+            # constants): IPOPT's exact Hessian is several times cheaper than in the MX virtual machine,
+            # worth the symbolic construction at hundreds of iterations. With free switch times every grid
+            # time is symbolic and the SX construction takes ~10x longer, so multi-phase problems stay MX.
+            nlp = ca.Function("nlp", [w, p_all], [self.J, g_all]).expand()
+            ws, ps = ca.SX.sym("w", w.numel()), ca.SX.sym("p", p_all.numel())
+            J, g = nlp(ws, ps)
+            self.nlp = {"x": ws, "p": ps, "f": J, "g": g}
         else:
-            self.w = w
-            self.g = [ca.vertcat(*self.g)]
-        self.lbg, self.ubg = [np.concatenate(self.lbg)], [np.concatenate(self.ubg)]
+            self.nlp = {"x": w, "p": p_all, "f": self.J, "g": g_all}
+        self.lbx = np.concatenate([np.full(s.numel(), lo) for s, lo, _ in blocks])
+        self.ubx = np.concatenate([np.full(s.numel(), hi) for s, _, hi in blocks])
+        self.lbg, self.ubg = np.concatenate(lbg), np.concatenate(ubg)
 
-    @staticmethod
-    def _carry(old, new, x):
-        """The next phase's state from the previous one's: a newly free segment starts at its locked angle, at rest."""
-        locked = old.model.phase(old.phase).locked_rad
-        n = old.n
+    def _carry(self, old, new, x, constrain):
+        """The next phase's state from the previous one's: a freed segment starts at its locked angle, at rest;
+        a segment locked from the switch must end the previous phase at its locked angle, at rest."""
+        locked_before = self.model.phase(old.name).locked_rad
+        locked_after = self.model.phase(new.name).locked_rad
+        n = old.eq.n
         q, qd = [], []
-        for s in new.coordinates:
-            if s in old.coordinates:
-                i = old.coordinates.index(s)
+        for s in new.eq.coordinates:
+            if s in old.eq.coordinates:
+                i = old.eq.coordinates.index(s)
                 q.append(x[i])
                 qd.append(x[n + i])
             else:
-                q.append(ca.MX(locked[s]))
+                q.append(ca.MX(locked_before[s]))
                 qd.append(ca.MX(0.0))
+        for i, s in enumerate(old.eq.coordinates):
+            if s not in new.eq.coordinates:
+                constrain(x[i] - locked_after[s], 0.0, 0.0)
+                constrain(x[n + i] / QD_SCALE, 0.0, 0.0)
         return ca.vertcat(*q, *qd)
 
-    def _constraint(self, expr, lb, ub):
-        self.g.append(ca.vec(expr))
-        self.lbg.append(np.full(expr.numel(), lb))
-        self.ubg.append(np.full(expr.numel(), ub))
-
-    # -- packing (the layout of fitting._Solver)
-    def vector(self):
-        syms = self.w
-        lb = np.concatenate([np.full(s.numel(), lo) for s, lo, _ in self._blocks])
-        ub = np.concatenate([np.full(s.numel(), hi) for s, _, hi in self._blocks])
-        return syms, lb, ub, np.zeros(syms.numel())
-
-    def pack(self, start):
-        """Decision vector from a start ``(q0 (n,) rad, qd0 (n,) rad/s, nodes (K, m) N*m, t_switch s or None)``."""
+    # -- packing
+    def pack(self, start, mass: float) -> np.ndarray:
+        """Decision vector from ``(q0 (n,) rad, qd0 (n,) rad/s, nodes (K, m) N*m, switch times s)``."""
         q0, qd0, nodes, ts = start
-        parts = [np.asarray(q0) / self.sc.q, np.asarray(qd0) / self.sc.qd,
-                 (np.asarray(nodes) / self.sc.tau).ravel(order="F")]
-        if self.two_phase:
-            parts.append([float(np.clip(ts, 0.02 * self.T, 0.98 * self.T))])
+        parts = [np.asarray(q0) / Q_SCALE, np.asarray(qd0) / QD_SCALE, (np.asarray(nodes) / mass).ravel(order="F")]
+        parts.append(np.clip(np.asarray(ts, dtype=float), 0.02 * self.T, 0.98 * self.T))
         return np.concatenate(parts)
 
-    def unpack(self, x):
-        """``(q0, qd0, nodes, t_switch)`` from a decision vector (SI units)."""
+    def unpack(self, x, mass: float):
+        """``(q0, qd0, nodes, switch times)`` from a decision vector (SI units)."""
         x = np.asarray(x, dtype=float).ravel()
-        n0 = self.eqs[0].n
-        q0, qd0 = x[:n0] * self.sc.q, x[n0:2 * n0] * self.sc.qd
+        n0 = self.plan[0].eq.n
+        q0, qd0 = x[:n0] * Q_SCALE, x[n0:2 * n0] * QD_SCALE
         k = 2 * n0 + self.K * self.m
-        nodes = x[2 * n0:k].reshape((self.K, self.m), order="F") * self.sc.tau
-        ts = float(x[k]) if self.two_phase else None
-        return q0, qd0, nodes, ts
+        nodes = x[2 * n0:k].reshape((self.K, self.m), order="F") * mass
+        return q0, qd0, nodes, tuple(float(v) for v in x[k:k + self.n_switch])
 
-    def trajectory(self, x):
-        """Grid times (P,) s and every segment's angles (P, S) rad of the RK4 trajectory; switch point once."""
-        outs = self._trajectory_fn(x)
+    def switch_times(self, x) -> tuple:
+        return self.unpack(x, 1.0)[3]
+
+    def states(self, x, p):
+        """Per phase: grid times (N+1,) s and states (2n, N+1)."""
+        outs = self._trajectory_fn(x, p)
         times = np.asarray(outs[0]).ravel()
-        ang, keep = [], []
-        offset = 0
-        for p, (eq, _, _) in enumerate(self.traj):
-            X = np.asarray(outs[1 + p])
-            sel, off = self._selection(eq)
-            full = (sel @ X[:eq.n]).T + off
-            idx = np.arange(X.shape[1]) + offset
-            if p > 0:  # the switch point belongs to the first phase
-                full, idx = full[1:], idx[1:]
-            ang.append(full)
-            keep.append(idx)
-            offset += X.shape[1]
-        return times[np.concatenate(keep)], np.vstack(ang)
+        out, i = [], 0
+        for k, (spec, _, _, _) in enumerate(self.traj):
+            X = np.asarray(outs[1 + k])
+            out.append((times[i:i + X.shape[1]], X))
+            i += X.shape[1]
+        return out
 
-    def cop_gaps(self, x):
-        """COP gap (m, times F_y / BW) at the grid points of the first phase (for the first switch guess)."""
-        eq, grid, X = self.traj[0]
-        _, _, point = self._functions(eq)
-        w = ca.vertcat(*[s for s, _, _ in self._blocks])
-        f = ca.Function("gaps", [w], [grid, point.map(X.shape[1])(X, grid, self._coef)[1]])
-        t, g = f(x)
+    def full_trajectory(self, x, p):
+        """Grid times (P,) s, all segment angles and rates (P, S) of the RK4 trajectory; a switch point once."""
+        ts, ang, vel = [], [], []
+        for k, ((spec, _, _, _), (t, X)) in enumerate(zip(self.traj, self.states(x, p))):
+            sel, off = full_selection(self.model, spec.eq)
+            n = spec.eq.n
+            a, v = (sel @ X[:n]).T + off, (sel @ X[n:]).T
+            if k > 0:  # the switch point belongs to the phase it ends
+                t, a, v = t[1:], a[1:], v[1:]
+            ts.append(t)
+            ang.append(a)
+            vel.append(v)
+        return np.concatenate(ts), np.vstack(ang), np.vstack(vel)
+
+    def event_gaps(self, x, p, spec):
+        """``spec``'s event function at the first phase's grid points: (times (N+1,) s, gaps (N+1,) m)."""
+        _, _, point = self._functions(spec)
+        grid, X = self.traj[0][1], self.traj[0][2]
+        args = (self._coef, self.P_refc, self.P_w, self.P_dyn[0], self.P_c)
+        f = ca.Function("gaps", [self._w_mx, self._p_mx], [grid, point.map(X.shape[1])(X, grid, *args)[1]])
+        t, g = f(x, p)
         return np.asarray(t).ravel(), np.asarray(g).ravel()
 
 
-def _ipopt(nlp, *, tol, max_iter):
-    # Shooting trials that leave the region where the integration stays finite make CasADi print a NaN
-    # warning per evaluation; IPOPT rejects those steps itself (a failed solve is reported by its status).
-    return _f.ipopt_solver(nlp, tol=tol, max_iter=max_iter, name="shooting", show_eval_warnings=False)
+class ShootingMethod:
+    """Single shooting of one model and plan: the cached NLP per step split, and the re-splits."""
 
-
-class _Solver(_f._Solver):
-    """``fitting._Solver`` on a :class:`_Shooting` NLP, with :func:`_ipopt`."""
-
-    def solve(self, x0, *, tol):
-        if tol not in self._solvers:
-            self._solvers[tol] = _ipopt(self.nlp, tol=tol, max_iter=self.opts.max_iter)
-        return super().solve(x0, tol=tol)
-
-
-class _Problem:
-    """A shooting problem of one model; caches a compiled NLP per step split and counts iterations."""
-
-    def __init__(self, model, reference, opts, phases):
-        self.model, self.ref, self.opts, self.phases = model, reference, opts, phases
+    def __init__(self, model, reference, opts, plan):
+        self.model, self.ref, self.opts, self.plan = model, reference, opts, plan
         self.T = reference.duration_s
         self.total = _steps(STEPS_PER_INTERVAL * opts.n_intervals)
-        self._cache = {}
         self.iterations = 0
+        self.mass = float(model.total_mass_kg)
+        self._p = None
 
-    def split(self, ts):
-        if len(self.phases) == 1:
-            return (self.total,)
-        n1 = _steps(self.total * ts / self.T)
-        return n1, _steps(self.total - n1)
+    def split(self, switch) -> tuple:
+        edges = [0.0] + list(switch) + [self.T]
+        return tuple(_steps(self.total * (b - a) / self.T) for a, b in zip(edges[:-1], edges[1:]))
 
-    def solver(self, steps):
-        if steps not in self._cache:
-            self._cache[steps] = _Solver(_Shooting(self.model, self.ref, self.opts, self.phases, steps), self.opts)
-        return self._cache[steps]
+    def _nlp(self, steps) -> CompiledNLP:
+        key = ("shooting", model_key(self.plan), tuple(s.name for s in self.plan), structural_options(self.opts),
+               float(self.T), steps)
+        # Trials that leave the region where the integration stays finite make CasADi print a NaN warning
+        # per evaluation; IPOPT rejects those steps itself (a failed solve is reported by its status).
+        return compiled(key, lambda: CompiledNLP(RK4Shooting(self.model, self.ref, self.opts, self.plan, steps),
+                                                 {"show_eval_warnings": False}))
 
-    def solve(self, start, *, tol):
-        """Solve from ``start``; in two-phase problems re-split the steps until their lengths match. -> (NLP, x, f, status, ok)."""
-        steps = self.split(start[3]) if len(self.phases) == 2 else (self.total,)
+    def _params(self, tr):
+        if self._p is None:
+            self._p = tr.parameters(self.model, self.ref, self.opts)
+        return self._p
+
+    def _start(self, guess: Guess):
+        free = self.plan[0].eq.coordinates
+        idx = [self.model.segment_names.index(s) for s in free]
+        switch = tuple(guess.switch_times_s[:len(self.plan) - 1])
+        return guess.angles_rad[0, idx], guess.velocities_rps[0, idx], guess.nodes_nm, switch
+
+    def solve(self, guess: Guess, *, tol: float):
+        """Solve from ``guess``; re-split the steps until the phases' step lengths match. -> (tr, outcome)."""
+        start = self._start(guess)
+        steps = self.split(start[3])
         for _ in range(MAX_RESPLITS + 1):
-            s = self.solver(steps)
-            x, f, status, ok, it = s.solve(s.tr.pack(start), tol=tol)
-            self.iterations += it
-            start = s.tr.unpack(x)
-            if len(self.phases) == 1:
+            c = self._nlp(steps)
+            out = c.solve(c.tr.pack(start, self.mass), self._params(c.tr), tol=tol, max_iter=self.opts.max_iter)
+            self.iterations += out.iterations
+            start = c.tr.unpack(out.x, self.mass)
+            if len(self.plan) == 1:
                 break
-            ts = start[3]
-            h1, h2 = ts / steps[0], (self.T - ts) / steps[1]
-            new = self.split(ts)
-            if max(h1, h2) / min(h1, h2) <= MAX_STEP_RATIO or new == steps:
+            edges = [0.0] + list(start[3]) + [self.T]
+            lengths = [(b - a) / s for a, b, s in zip(edges[:-1], edges[1:], steps)]
+            new = self.split(start[3])
+            if max(lengths) / max(min(lengths), 1e-12) <= MAX_STEP_RATIO or new == steps:
                 break
             steps = new
-        return s.tr, x, f, status, ok
+        return c.tr, out
 
+    def guess_of(self, tr, x) -> Guess:
+        t, ang, vel = tr.full_trajectory(x, self._params(tr))
+        _, _, nodes, switch = tr.unpack(x, self.mass)
+        acc = np.gradient(vel, t, axis=0) if t.size > 2 else np.zeros_like(vel)
+        return Guess(t_s=t, angles_rad=ang, velocities_rps=vel, accelerations_rps2=acc, nodes_nm=nodes,
+                     switch_times_s=switch)
 
-def _start_from_guess(model, phase, guess):
-    """``(q0, qd0, nodes, t_switch)`` from a :class:`fitting._Guess`: its first sample's free-segment state."""
-    free = derive(model, phase).coordinates
-    idx = [model.segment_names.index(s) for s in free]
-    return guess.angles_rad[0, idx], guess.velocities_rps[0, idx], guess.nodes_nm, guess.switch_time_s
+    def trajectory(self, tr, x):
+        t, ang, _ = tr.full_trajectory(x, self._params(tr))
+        q0, qd0, nodes, _ = tr.unpack(x, self.mass)
+        return t, ang, initial_from(self.plan, q0, qd0), nodes
 
-
-def _as_guess(tr: _Shooting, x, base):
-    """A shooting solution as a ``fitting._Guess`` (initial state in the first sample), for ``fitting._perturb``."""
-    q0, qd0, nodes, ts = tr.unpack(x)
-    ang, vel = base.angles_rad.copy(), base.velocities_rps.copy()
-    idx = [tr.names.index(s) for s in tr.eqs[0].coordinates]
-    ang[0, idx], vel[0, idx] = q0, qd0
-    return _f._Guess(base.t_s, ang, vel, base.accelerations_rps2, nodes, ts)
-
-
-def solve_shooting(model, reference, opts, phases, say) -> "_f._Solution":
-    """Single-shooting fit (see the module docstring); called by :func:`gaitladder.fitting.collocation.fit`.
-
-    Parameters
-    ----------
-    model : ModelDescription
-    reference : ModelReference
-    opts : FitOptions
-        Resolved (``moment_weight`` set). ``starts``, ``refine``, ``seed``, ``perturbation``, ``tol``,
-        ``max_iter``, ``n_nodes``,
-        ``n_intervals`` (sets the RK4 step count) and the cost options.
-    phases : tuple of str
-        One phase, or ``("foot_flat", "heel_rise")`` with a free switch time.
-    say : callable
-        Receives one-line progress messages.
-
-    Returns
-    -------
-    fitting._Solution
-    """
-    two = len(phases) == 2
-    loose = max(opts.tol, 1e-4)  # the foot-flat stage, as the collocation's
-    base = _f._reference_guess(reference, opts.n_nodes, None)
-    iterations = 0
-    if two:
-        # As the collocation: the foot-flat fit (heel held down) gives the first guess and the switch time.
-        flat = _Problem(model, reference, opts, phases[:1])
-        tr, x, f, status, ok = flat.solve(_start_from_guess(model, phases[0], base), tol=loose)
-        iterations += flat.iterations
-        t, gap = tr.cop_gaps(x)
+    def first_switch_time(self, tr, x, spec) -> float | None:
+        """Where ``spec``'s ending event first reaches zero on a solution of that phase alone (s); None if never."""
+        t, gap = tr.event_gaps(x, self._params(tr), spec)
         after = np.nonzero(gap >= 0.0)[0]
-        ts = float(t[after[0]]) if after.size else 0.6 * reference.duration_s
-        base = dataclasses.replace(_as_guess(tr, x, base), switch_time_s=ts)
-        say(f"{model.name}: shooting foot-flat stage cost {f:.4g} ({status}), COP reaches the MTP at {ts:.3f} s")
-    problem = _Problem(model, reference, opts, phases)
-    # The collocation's global stage: seeded trial points around the guess, scored by the plain
-    # simulator with the same cost; the best ``refine`` go to the local solver.
-    rng = np.random.default_rng(opts.seed)
-    trials = [base] + [_f._perturb(base, rng, opts.perturbation, reference.duration_s)
-                       for _ in range(opts.starts - 1)]
-    initial = _f._guess_initial_state(model, phases[0], base)
-    scores = [_f._trial_cost(model, reference, opts, phases, g.nodes_nm, initial) for g in trials]
-    order = sorted(range(len(trials)), key=lambda i: (scores[i], i))[:opts.refine]
-    say(f"{model.name}: global stage scored {len(trials)} trial point(s); best {scores[order[0]]:.4g} "
-        f"(trial {order[0] + 1}); shooting from the best {len(order)}")
-    tol = max(opts.tol, 1e-4) if len(order) > 1 else opts.tol
-    best = None
-    for rank, i in enumerate(order):
-        tr, x, f, status, ok = problem.solve(_start_from_guess(model, phases[0], trials[i]), tol=tol)
-        say(f"{model.name}: shooting solve {rank + 1}/{len(order)} from trial {i + 1}: cost {f:.4g} ({status})")
-        if best is None or (ok and (not best[4] or f < best[2])):
-            best = (tr, x, f, status, ok)
-    tr, x, f, status, ok = best
-    if len(order) > 1:
-        tr, x, f, status, ok = problem.solve(tr.unpack(x), tol=opts.tol)
-    q0, qd0, nodes, ts = tr.unpack(x)
-    t_s, angles = tr.trajectory(x)
-    free = tr.eqs[0].coordinates
-    initial = InitialState(angles_rad={s: float(v) for s, v in zip(free, q0)},
-                           velocities_rps={s: float(v) for s, v in zip(free, qd0)})
-    return _f._Solution(initial=initial, nodes_nm=nodes, t_s=t_s, angles_rad=angles, switch_time_s=ts, cost=f,
-                        status=status, success=ok, iterations=iterations + problem.iterations,
-                        start_costs=tuple(scores))
+        return float(t[after[0]]) if after.size else None

@@ -1,0 +1,145 @@
+"""The one fit driver: first-phase stage, global scatter stage scored by the solver's own cost, local solves, mesh refinement and the re-simulation check.
+
+Global + local, as the paper's scatter search followed by a local NLP solver:
+``starts`` seeded trial points around the initial guess (Winter's moments, or
+for multi-phase models the solution of the first phase alone) are each scored
+by a forward simulation with the plain simulator and THE solver's cost
+(:func:`gaitladder.fitting.cost.simulated_cost`: the same integrand and
+quadrature), and the local solver starts from the best ``refine`` of them (each
+to a loose tolerance, the best then to the final one). Every result is
+re-simulated by the plain simulator and the largest angle deviation from the
+optimiser's trajectory is reported; when it exceeds ``RESIM_TOLERANCE_DEG`` the
+mesh (collocation intervals, or RK4 steps) is doubled, up to ``MAX_INTERVALS``,
+and the fit solved again. The same driver runs every method.
+"""
+from __future__ import annotations
+
+from dataclasses import replace
+import math
+import time
+from typing import Callable
+
+import numpy as np
+
+from gaitladder.dynamics.actuation import MomentSchedule, node_times
+from gaitladder.fitting.collocation import CollocationMethod
+from gaitladder.fitting.cost import simulated_cost
+from gaitladder.fitting.guess import initial_state, perturb, reference_guess, spread_switch_times
+from gaitladder.fitting.options import MAX_INTERVALS, RESIM_TOLERANCE_DEG, FitOptions, default_moment_weight
+from gaitladder.fitting.result import FitResult, Solution, finish
+from gaitladder.fitting.shooting import ShootingMethod
+from gaitladder.fitting.transcription import phase_plan, phase_sequence
+from gaitladder.model.description import ModelDescription
+from gaitladder.reference.gait_table import ModelReference
+from gaitladder.simulation.simulator import simulate
+
+METHOD_CLASSES = {"collocation": CollocationMethod, "shooting": ShootingMethod}
+LOOSE_TOL = 1e-4
+"""IPOPT tolerance of the first-phase stage and of the local solves before the final one."""
+TRIAL_RTOL, TRIAL_ATOL = 1e-6, 1e-8
+"""Integrator tolerances of the global stage's trial simulations."""
+
+
+def fit(model: ModelDescription, reference: ModelReference, *, options: FitOptions | None = None,
+        phase: str | None = None, progress: Callable[[str], None] | None = None) -> FitResult:
+    """Fit ``model`` to ``reference``.
+
+    Parameters
+    ----------
+    model : ModelDescription
+    reference : ModelReference
+        From :func:`gaitladder.reference.gait_table.model_reference` for the same model.
+    options : FitOptions, optional
+        Defaults to ``FitOptions()``.
+    phase : str, optional
+        Hold one phase throughout (e.g. Model 4 with the heel never allowed to rise).
+    progress : callable, optional
+        Receives one-line progress messages.
+
+    Returns
+    -------
+    FitResult
+        ``success``/``status``/``message`` say whether the optimiser converged; a fit that does
+        not converge is returned, not raised.
+    """
+    opts = options or FitOptions()
+    if opts.moment_weight is None:
+        opts = replace(opts, moment_weight=default_moment_weight(model))
+    if reference.model.segment_names != model.segment_names:
+        raise ValueError(f"reference is for {reference.model.name}, not {model.name}")
+    phases = (phase,) if phase else phase_sequence(model)
+    for p in phases:
+        model.phase(p)
+    plan = phase_plan(model, phases)
+    say = progress or (lambda msg: None)
+    t_start = time.perf_counter()
+    result = finish(model, reference, opts, solve(model, reference, opts, plan, say), 0.0, phase)
+    while (opts.refine_mesh and result.resim_max_deviation_deg > RESIM_TOLERANCE_DEG
+           and opts.n_intervals < MAX_INTERVALS):
+        # The forward dynamics amplify discretisation error; a finer mesh is the fix.
+        opts = replace(opts, n_intervals=min(2 * opts.n_intervals, MAX_INTERVALS))
+        say(f"{model.name}: re-simulation deviates {result.resim_max_deviation_deg:.3g} deg; "
+            f"refining the mesh to {opts.n_intervals} intervals")
+        result = finish(model, reference, opts, solve(model, reference, opts, plan, say), 0.0, phase)
+    result = replace(result, wall_time_s=time.perf_counter() - t_start)
+    say(f"{model.name}: cost {result.cost:.4g}, re-simulation deviation {result.resim_max_deviation_deg:.3g} deg, "
+        f"{result.wall_time_s:.1f} s")
+    return result
+
+
+def solve(model, reference, opts: FitOptions, plan: tuple, say) -> Solution:
+    """First-phase stage (multi-phase plans), global stage, local solves: the fitted variables."""
+    method = METHOD_CLASSES[opts.method]
+    T = reference.duration_s
+    base = reference_guess(reference, opts.n_nodes)
+    iterations = 0
+    if len(plan) > 1:
+        # The first phase alone (e.g. the heel held down) gives the first guess and switch time.
+        first = method(model, reference, opts, phase_plan(model, (plan[0].name,)))
+        tr, out = first.solve(base, tol=max(opts.tol, LOOSE_TOL))
+        iterations += first.iterations
+        ts = first.first_switch_time(tr, out.x, plan[0])
+        ts = 0.6 * T if ts is None else ts
+        base = replace(first.guess_of(tr, out.x), switch_times_s=spread_switch_times(ts, len(plan) - 1, T))
+        say(f"{model.name}: {plan[0].name} stage cost {out.cost:.4g} ({out.status}), "
+            f"{plan[0].end_event} at {ts:.3f} s")
+    problem = method(model, reference, opts, plan)
+    rng = np.random.default_rng(opts.seed)
+    trials = [base] + [perturb(base, rng, opts.perturbation, T) for _ in range(opts.starts - 1)]
+    start = initial_state(model, plan[0].name, base)
+    held = plan[0].name if len(plan) == 1 else None
+    scores = [trial_cost(model, reference, opts, held, g.nodes_nm, start) for g in trials]
+    order = sorted(range(len(trials)), key=lambda i: (scores[i], i))[:opts.refine]
+    say(f"{model.name}: global stage scored {len(trials)} trial point(s); best {scores[order[0]]:.4g} "
+        f"(trial {order[0] + 1}); local solve from the best {len(order)}")
+    loose = max(opts.tol, LOOSE_TOL) if len(order) > 1 else opts.tol
+    best = None
+    for rank, i in enumerate(order):
+        tr, out = problem.solve(trials[i], tol=loose)
+        say(f"{model.name}: local solve {rank + 1}/{len(order)} from trial {i + 1}: cost {out.cost:.4g} ({out.status})")
+        if best is None or (out.success and (not best[1].success or out.cost < best[1].cost)):
+            best = (tr, out)
+    tr, out = best
+    if len(order) > 1:
+        tr, out = problem.solve(problem.guess_of(tr, out.x), tol=opts.tol)
+    t_s, angles, initial, nodes = problem.trajectory(tr, out.x)
+    return Solution(initial=initial, nodes_nm=nodes, t_s=t_s, angles_rad=angles,
+                    switch_times_s=tr.switch_times(out.x), cost=out.cost, status=out.status, success=out.success,
+                    iterations=iterations + problem.iterations, start_costs=tuple(scores))
+
+
+def trial_cost(model, reference, opts, phase_held, nodes_nm, initial) -> float:
+    """The solver's cost of one trial point, by forward simulation with the plain simulator.
+
+    inf when the simulation fails: raises, reports ``success=False``, or stops short of the window.
+    """
+    moments = MomentSchedule(joints=model.moment_joints, times_s=node_times(reference.duration_s, opts.n_nodes),
+                             nodes_nm=nodes_nm)
+    try:
+        sim = simulate(model, moments=moments, initial=initial, duration_s=reference.duration_s, phase=phase_held,
+                       rtol=TRIAL_RTOL, atol=TRIAL_ATOL)
+    except (RuntimeError, ValueError):
+        return math.inf
+    if not getattr(sim, "success", True):
+        return math.inf
+    return simulated_cost(model, reference, opts, sim.t_s, sim.angles_rad, sim.velocities_rps, sim.moments_nm)

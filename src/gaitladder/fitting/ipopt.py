@@ -1,0 +1,40 @@
+"""IPOPT through CasADi: the fit's solver settings and one solve call, in one place."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+ACCEPTED_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+"""IPOPT return statuses counted as converged."""
+
+
+def ipopt_solver(nlp: dict, *, tol: float, max_iter: int, name: str = "solver", **extra) -> ca.Function:
+    """IPOPT with the fit's settings (quiet, adaptive barrier, MUMPS); ``extra`` adds CasADi/IPOPT options."""
+    return ca.nlpsol(name, "ipopt", nlp, {
+        "ipopt.tol": tol, "ipopt.acceptable_tol": max(tol, 1e-6), "ipopt.max_iter": max_iter,
+        "ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
+        "ipopt.mu_strategy": "adaptive", "ipopt.linear_solver": "mumps", **extra,
+    })
+
+
+@dataclass(frozen=True)
+class SolveOutcome:
+    """One IPOPT solve: the decision vector, the cost, IPOPT's status string, convergence, iterations."""
+
+    x: np.ndarray
+    cost: float
+    status: str
+    success: bool
+    iterations: int
+
+
+def run(solver: ca.Function, *, x0, lbx, ubx, lbg, ubg, p) -> SolveOutcome:
+    """Solve once; ``success`` is True for the statuses in :data:`ACCEPTED_STATUSES`."""
+    sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, p=p)
+    st = solver.stats()
+    status = st["return_status"]
+    ok = bool(st["success"]) or status in ACCEPTED_STATUSES
+    return SolveOutcome(x=np.asarray(sol["x"]).ravel(), cost=float(sol["f"]), status=status, success=ok,
+                        iterations=int(st["iter_count"]))

@@ -1,0 +1,221 @@
+"""What a transcription provides to the driver: the phase plan from the model's data, event constraints, subject-parameterised dynamics, and the compiled-NLP cache.
+
+A transcription (Hermite-Simpson collocation, RK4 shooting) turns a phase plan
+into one NLP whose numbers -- the reference, the cost weights, the contact
+geometry and (when the dynamics provide them) the subject's parameters -- are
+NLP *parameters*, so one compiled NLP and its IPOPT instances serve every fit
+of the same model structure, options and mesh (:func:`compiled`).
+"""
+from __future__ import annotations
+
+from collections import OrderedDict
+from dataclasses import dataclass
+from typing import Callable, Protocol
+
+import casadi as ca
+import numpy as np
+
+from gaitladder.dynamics.lagrange import derive
+from gaitladder.fitting.guess import Guess
+from gaitladder.fitting.ipopt import SolveOutcome, ipopt_solver, run
+from gaitladder.model.description import ModelDescription
+from gaitladder.simulation.simulator import InitialState
+
+COP_REACHES_MTP = "cop_reaches_mtp"
+
+
+# --------------------------------------------------------------------------- subject-parameterised dynamics
+
+@dataclass(frozen=True)
+class Dynamics:
+    """One phase's equations as functions of the subject's parameter vector ``p`` (last input).
+
+    ``implicit(q, qd, qdd, tau, p) -> M q'' - f`` (n,), ``outputs(q, qd, qdd, p)`` (GRF N, COP moment N*m, ...),
+    ``accel(q, qd, tau, p) -> q''`` (SX, straight-line solve); ``params`` (P,) the subject's numbers and
+    ``key`` what identifies the functions (the structure key when the equations take ``p``, else the
+    description itself: then a new subject means a new NLP).
+    """
+
+    eq: object
+    implicit: ca.Function
+    outputs: ca.Function
+    accel: ca.Function
+    params: np.ndarray
+    key: object
+
+
+def dynamics(model: ModelDescription, phase: str) -> Dynamics:
+    """The phase's equations with the subject as a parameter when the derivation offers it (``implicit_p``)."""
+    eq = derive(model, phase)
+    if hasattr(eq, "implicit_p") and hasattr(eq, "params"):
+        return Dynamics(eq=eq, implicit=eq.implicit_p, outputs=eq.outputs_p, accel=eq.accel_sx_p_fn,
+                        params=np.asarray(eq.params, dtype=float).ravel(), key=(eq.structure_key, phase))
+    n, m = eq.n, len(eq.moment_joints)
+    q, qd, qdd, tau, p = (ca.SX.sym("q", n), ca.SX.sym("qd", n), ca.SX.sym("qdd", n), ca.SX.sym("tau", m),
+                          ca.SX.sym("p", 0))
+    implicit = ca.Function("implicit_p", [q, qd, qdd, tau, p], [eq.implicit(q, qd, qdd, tau)])
+    outputs = ca.Function("outputs_p", [q, qd, qdd, p], [eq.outputs_fn(q, qd, qdd)])
+    accel = ca.Function("accel_p", [q, qd, tau, p], [eq.accel_sx_fn(q, qd, tau)])
+    return Dynamics(eq=eq, implicit=implicit, outputs=outputs, accel=accel, params=np.zeros(0), key=(model, phase))
+
+
+# --------------------------------------------------------------------------- the phase plan, from the model's data
+
+@dataclass(frozen=True)
+class PhaseSpec:
+    """One phase of a fit.
+
+    Attributes
+    ----------
+    name : str
+    dyn : Dynamics
+    freed : tuple of str
+        Segments locked in the previous phase and free in this one: each starts at its locked angle, at rest.
+    end_event : str or None
+        The transition event that ends the phase (None for the last).
+    heel_above_ground : bool
+        The stance foot is free in this phase, so its heel must stay above the ground (foot angle <= 0 rad).
+    """
+
+    name: str
+    dyn: Dynamics
+    freed: tuple
+    end_event: str | None
+    heel_above_ground: bool
+
+    @property
+    def eq(self):
+        return self.dyn.eq
+
+
+def transition_event(t) -> str:
+    """The event name of a transition (``event`` on new descriptions, ``condition`` on old ones)."""
+    return getattr(t, "event", t.condition)
+
+
+def phase_plan(model: ModelDescription, phases: tuple) -> tuple:
+    """The :class:`PhaseSpec` of each phase in ``phases`` (a sequence the model's transitions follow)."""
+    foot = model.foot_contact.segment if model.foot_contact is not None else None
+    specs = []
+    for k, name in enumerate(phases):
+        dyn = dynamics(model, name)
+        prev = set(model.free_segments(phases[k - 1])) if k else None
+        freed = tuple(s for s in dyn.eq.coordinates if prev is not None and s not in prev)
+        end = None
+        if k + 1 < len(phases):
+            t = model.transition_from(name)
+            if t is None or t.to_phase != phases[k + 1]:
+                raise ValueError(f"model {model.name}: no transition from {name} to {phases[k + 1]}")
+            end = transition_event(t)
+            if end not in EVENTS:
+                raise ValueError(f"model {model.name}: the fit has no constraint for event {end!r}; "
+                                 f"known: {', '.join(EVENTS)}")
+        heel = foot is not None and foot in dyn.eq.coordinates
+        specs.append(PhaseSpec(name=name, dyn=dyn, freed=freed, end_event=end, heel_above_ground=heel))
+    return tuple(specs)
+
+
+def phase_sequence(model: ModelDescription) -> tuple:
+    """The phases a simulation from the first phase goes through, following the transitions."""
+    seq = [model.phases[0].name]
+    while (t := model.transition_from(seq[-1])) is not None and t.to_phase not in seq:
+        seq.append(t.to_phase)
+    return tuple(seq)
+
+
+def contact_parameters(model: ModelDescription) -> np.ndarray:
+    """``[x_mtp m (foot frame), body weight N]``: the event constraints' numbers (zeros without a foot contact)."""
+    fc = model.foot_contact
+    bw = float(model.total_mass_kg * model.gravity_mps2)
+    return np.array([fc.mtp_m[0] if fc is not None else 0.0, bw])
+
+
+def _cop_reaches_mtp(spec: PhaseSpec) -> ca.Function:
+    """``(q, qd, qdd, p, c) -> (x_cop - x_mtp) F_y / BW`` (m): <= 0 while the foot is flat, 0 at heel rise.
+
+    The simulator's switching function (COP ahead of the MTP, times the vertical GRF) over the body weight.
+    """
+    n, dyn = spec.eq.n, spec.dyn
+    q, qd, qdd = ca.SX.sym("q", n), ca.SX.sym("qd", n), ca.SX.sym("qdd", n)
+    p, c = ca.SX.sym("p", dyn.params.size), ca.SX.sym("c", 2)
+    out = dyn.outputs(q, qd, qdd, p)
+    return ca.Function("cop_gap", [q, qd, qdd, p, c], [(out[2] - c[0] * out[1]) / c[1]])
+
+
+EVENTS: dict[str, Callable[[PhaseSpec], ca.Function]] = {COP_REACHES_MTP: _cop_reaches_mtp}
+"""Event name -> builder of its switching function ``g(q, qd, qdd, p, c)``: the phase it ends keeps
+``g <= 0`` at every point and reaches ``g = 0`` at its end (the simulator's event rule)."""
+
+
+# --------------------------------------------------------------------------- the protocol and the compiled-NLP cache
+
+class Transcription(Protocol):
+    """What the driver needs of a transcription (one NLP of a fixed mesh/step split).
+
+    ``nlp`` ({"x", "p", "f", "g"}), ``lbx``, ``ubx``, ``lbg``, ``ubg`` (ndarrays), and:
+    """
+
+    def start_vector(self, guess: Guess) -> np.ndarray:
+        """Decision vector from a guess."""
+
+    def parameters(self, model, reference, opts) -> np.ndarray:
+        """The NLP parameter vector of this subject and reference."""
+
+    def switch_times(self, x) -> tuple:
+        """The solution's switch times, s."""
+
+    def as_guess(self, x, base: Guess) -> Guess:
+        """The solution as a guess (warm starts, perturbations)."""
+
+    def trajectory(self, x) -> tuple:
+        """(t_s (P,), angles_rad (P, S), initial InitialState, nodes_nm (K, m))."""
+
+
+class CompiledNLP:
+    """A transcription and its IPOPT instances (one per tolerance and iteration limit)."""
+
+    def __init__(self, tr, solver_options: dict | None = None):
+        self.tr = tr
+        self._solvers = {}
+        self._extra = solver_options or {}
+
+    def solve(self, x0, p, *, tol: float, max_iter: int) -> SolveOutcome:
+        key = (tol, max_iter)
+        if key not in self._solvers:
+            self._solvers[key] = ipopt_solver(self.tr.nlp, tol=tol, max_iter=max_iter, **self._extra)
+        return run(self._solvers[key], x0=x0, lbx=self.tr.lbx, ubx=self.tr.ubx, lbg=self.tr.lbg, ubg=self.tr.ubg,
+                   p=p)
+
+
+_CACHE: "OrderedDict[tuple, CompiledNLP]" = OrderedDict()
+CACHE_SIZE = 48
+"""Compiled NLPs kept per process (each a few MB)."""
+
+
+def compiled(key: tuple, build: Callable[[], CompiledNLP]) -> CompiledNLP:
+    """The cached compiled NLP of ``key`` (model structure, phases, options that shape the NLP, mesh), built once."""
+    hit = _CACHE.get(key)
+    if hit is None:
+        hit = _CACHE[key] = build()
+        while len(_CACHE) > CACHE_SIZE:
+            _CACHE.popitem(last=False)
+    else:
+        _CACHE.move_to_end(key)
+    return hit
+
+
+def structural_options(opts) -> tuple:
+    """The options that shape an NLP (the weights, seed, starts and tolerances are not among them)."""
+    return (opts.method, opts.n_nodes, opts.n_intervals, opts.weighting, opts.track_stance_foot)
+
+
+def model_key(plan: tuple) -> tuple:
+    """What identifies a plan's equations (structure keys, or the descriptions)."""
+    return tuple(s.dyn.key for s in plan)
+
+
+def initial_from(plan: tuple, q0, qd0) -> InitialState:
+    """The first phase's free-segment state as an InitialState (rad, rad/s)."""
+    free = plan[0].eq.coordinates
+    return InitialState(angles_rad={s: float(v) for s, v in zip(free, q0)},
+                        velocities_rps={s: float(v) for s, v in zip(free, qd0)})
