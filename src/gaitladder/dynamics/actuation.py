@@ -91,12 +91,15 @@ class _NumpyLib:
 
 @functools.lru_cache(maxsize=32)
 def _coefficient_map(n_nodes: int) -> np.ndarray:
-    """(K+2, K) map from node values to B-spline coefficients of the not-a-knot interpolant (unit spacing)."""
-    x = np.linspace(0.0, n_nodes - 1.0, 40 * n_nodes)
-    spline = CubicSpline(np.arange(n_nodes, dtype=float), np.eye(n_nodes), axis=0, bc_type="not-a-knot")
-    design = _bspline(x[:, None] - np.arange(-1, n_nodes + 1)[None, :], _NumpyLib)
-    coef, *_ = np.linalg.lstsq(design, spline(x), rcond=None)
-    return coef
+    """(K+2, K) map from node values to B-spline coefficients of the not-a-knot interpolant (unit spacing).
+
+    The square system "interpolate every node + the two not-a-knot conditions"
+    solved exactly (a least-squares fit to the spline gives the same map to
+    1e-14 but costs up to a second at 73 nodes).
+    """
+    at_nodes = _bspline(np.arange(n_nodes, dtype=float)[:, None] - np.arange(-1, n_nodes + 1)[None, :], _NumpyLib)
+    system = np.vstack([at_nodes, not_a_knot_rows(n_nodes)])
+    return np.linalg.solve(system, np.vstack([np.eye(n_nodes), np.zeros((2, n_nodes))]))
 
 
 def spline_basis(t_s, *, duration_s: float, n_nodes: int):

@@ -132,13 +132,18 @@ class HermiteSimpson:
         rows = basis(np.array([times[i].const for i in fixed]))
         rows[np.abs(rows) < 1e-14] = 0.0  # local bases: keep the Jacobian's sparsity
         num = ca.mtimes(ca.sparsify(ca.DM(rows)), matrix).T
-        cols, j = [], 0
-        for t in times:
-            if t.k is None:
-                cols.append(num[:, j])
-                j += 1
+        # Runs of fixed times as one slice each (few MX nodes: a cheaper Hessian than one slice per point).
+        cols, j, i = [], 0, 0
+        while i < len(times):
+            if times[i].k is None:
+                r = i
+                while r < len(times) and times[r].k is None:
+                    r += 1
+                cols.append(num[:, j:j + r - i])
+                j, i = j + r - i, r
             else:
-                cols.append(ca.mtimes(row_fn(self._mx_time(t)), matrix).T)
+                cols.append(ca.mtimes(row_fn(self._mx_time(times[i])), matrix).T)
+                i += 1
         return ca.horzcat(*cols)
 
     def _mx_time(self, t: _Time):
@@ -166,7 +171,7 @@ class HermiteSimpson:
             tau = self._columns(times, coef, self._tau_row,
                                 lambda t: bspline_design(t, duration_s=T, n_nodes=K))
             self._eq(spec.dyn.implicit.map(P)(Q, QD, QDD, tau, ca.repmat(pd, 1, P)) / self.tau_scale)
-            self._defects(eq.n, [self._mx_time(t) for t in edges], Q, QD, QDD)
+            self._defects(eq.n, edges, Q, QD, QDD)
             if prev is not None:
                 self._link(prev, spec, Q, QD)
             if spec.end_event is not None:
@@ -177,18 +182,33 @@ class HermiteSimpson:
             qf = ca.mtimes(ca.DM(sel), Q) + ca.repmat(ca.DM(off), 1, P)
             ref = self._columns(times, self.P_ref, self._ref_row,
                                 lambda t: spline_basis(t, duration_s=T, n_nodes=REFERENCE_NODES))
-            integrand = cost_fn.map(P)(qf, ca.mtimes(ca.DM(sel), QD), tau, ref,
-                                       ca.horzcat(*[self._mx_time(t) for t in times]), ca.repmat(self.P_w, 1, P))
-            self.J = self.J + ca.mtimes(integrand, self._simpson_weights([self._mx_time(t) for t in edges]).T)
+            integrand = cost_fn.map(P)(qf, ca.mtimes(ca.DM(sel), QD), tau, ref, self._row(times),
+                                       ca.repmat(self.P_w, 1, P))
+            self.J = self.J + ca.mtimes(integrand, self._simpson_weights(edges).T)
             self.traj.append((times, spec))
             prev = (spec, Q, QD)
         self._finish_vector()
 
-    def _defects(self, n, edge_times, Q, QD, QDD):
+    def _row(self, times, diff=False):
+        """(1, P) times (s), or with ``diff`` the (1, P-1) interval lengths: numbers plus the few symbolic entries."""
+        vals = [(b, a) for a, b in zip(times[:-1], times[1:])] if diff else [(t, None) for t in times]
+        num = np.array([b.const - (a.const if a is not None else 0.0) for b, a in vals])
+        out = ca.MX(ca.DM(num).T)
+        for i, (b, a) in enumerate(vals):
+            coef = {}
+            for t, sign in ((b, 1.0), (a, -1.0)):
+                if t is not None and t.k is not None:
+                    coef[t.k] = coef.get(t.k, 0.0) + sign * t.coef
+            for k, c in coef.items():
+                if c:
+                    e = np.zeros((1, len(vals)))
+                    e[0, i] = c
+                    out = out + ca.DM(e) * self.TS[k]
+        return out
+
+    def _defects(self, n, edges, Q, QD, QDD):
         """Hermite-Simpson (separated form): midpoint interpolation and Simpson integration of q and q'."""
-        N = len(edge_times) - 1
-        h = ca.horzcat(*[edge_times[i + 1] - edge_times[i] for i in range(N)])
-        hn = ca.repmat(h, n, 1)
+        hn = ca.repmat(self._row(edges, diff=True), n, 1)
         P = Q.shape[1]
         ia, im, ib = list(range(0, P - 1, 2)), list(range(1, P, 2)), list(range(2, P, 2))
         qa, qm, qb = Q[:, ia], Q[:, im], Q[:, ib]
@@ -199,15 +219,13 @@ class HermiteSimpson:
         self._eq((qb - qa - hn / 6 * (va + 4 * vm + vb)) / Q_SCALE)
         self._eq((vb - va - hn / 6 * (aa + 4 * am + ab)) / QD_SCALE)
 
-    def _simpson_weights(self, edge_times):
+    def _simpson_weights(self, edges):
         """(1, 2N+1) Simpson weights / T of a phase's points from its interval lengths (symbolic at a switch)."""
-        N = len(edge_times) - 1
-        w = [0] * (2 * N + 1)
+        N = len(edges) - 1
+        spread = np.zeros((N, 2 * N + 1))  # interval lengths -> point weights
         for i in range(N):
-            hi = edge_times[i + 1] - edge_times[i]
-            for j, c in ((2 * i, 1.0), (2 * i + 1, 4.0), (2 * i + 2, 1.0)):
-                w[j] = w[j] + c * hi / 6
-        return ca.horzcat(*w) / self.T
+            spread[i, 2 * i:2 * i + 3] = (1.0 / 6, 4.0 / 6, 1.0 / 6)
+        return ca.mtimes(self._row(edges, diff=True), ca.DM(spread)) / self.T
 
     def _state_vars(self, p, spec, P):
         n = spec.eq.n

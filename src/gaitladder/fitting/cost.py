@@ -18,7 +18,7 @@ Cost (all terms are time averages over the window):
   (the paper's suggestion that later errors should count more).
 
 The integrand is one CasADi function, :func:`point_cost_function`; every
-transcription and the multi-start scoring (:func:`simulated_cost`) evaluate it,
+transcription and the multi-start scoring (:class:`SampledCost`) evaluate it,
 the latter at the points of :func:`simpson_points` (the collocation mesh's
 interval ends and midpoints, Simpson weights), so a trial's score is the
 solver's own cost of that trial.
@@ -140,38 +140,40 @@ def simpson_points(duration_s: float, n_intervals: int) -> tuple[np.ndarray, np.
     return t, w / duration_s
 
 
+class SampledCost:
+    """The solver's cost of sampled trajectories: :func:`point_cost_function` at :func:`simpson_points`.
+
+    Built once per fit (the integrand, the quadrature and the reference at its points), called per trial.
+    """
+
+    def __init__(self, model: ModelDescription, reference: ModelReference, opts):
+        self.T = reference.duration_s
+        self.tq, self.wq = simpson_points(self.T, opts.n_intervals)
+        self.ref = reference_columns(reference_matrix(reference), self.tq, self.T)
+        self.w = np.repeat(cost_weights(model, reference, opts)[:, None], self.tq.size, axis=1)
+        self.f = point_cost_function(model, opts).map(self.tq.size)
+
+    def __call__(self, t_s, angles_rad, velocities_rps, moments_nm) -> float:
+        """Cost of samples ``t_s`` (N,) s, ``angles_rad``/``velocities_rps`` (N, S), ``moments_nm`` (N, m).
+
+        inf when the samples do not span the window or are not finite.
+        """
+        if (t_s.size < 4 or abs(t_s[-1] - self.T) > 1e-9 or not np.all(np.isfinite(angles_rad))
+                or not np.all(np.isfinite(velocities_rps))):
+            return math.inf
+        tq = np.clip(self.tq, t_s[0], t_s[-1])
+        qf = CubicSpline(t_s, angles_rad, axis=0)(tq).T
+        qdf = CubicSpline(t_s, velocities_rps, axis=0)(tq).T
+        tau = CubicSpline(t_s, moments_nm, axis=0)(tq).T if moments_nm.shape[1] else np.zeros((0, tq.size))
+        values = np.asarray(self.f(qf, qdf, tau, self.ref, tq[None, :], self.w)).ravel()
+        total = float(values @ self.wq)
+        return total if math.isfinite(total) else math.inf
+
+
 def simulated_cost(model: ModelDescription, reference: ModelReference, opts, t_s, angles_rad, velocities_rps,
                    moments_nm) -> float:
-    """The solver's cost of a sampled trajectory: :func:`point_cost_function` at :func:`simpson_points`.
-
-    Parameters
-    ----------
-    t_s : ndarray, shape (N,)
-        Sample times, s, spanning the window.
-    angles_rad, velocities_rps : ndarray, shape (N, S)
-        Every segment's angle (rad) and rate (rad/s).
-    moments_nm : ndarray, shape (N, m)
-
-    Returns
-    -------
-    float
-        inf when the samples do not span the window or are not finite.
-    """
-    T = reference.duration_s
-    if (t_s.size < 4 or abs(t_s[-1] - T) > 1e-9 or not np.all(np.isfinite(angles_rad))
-            or not np.all(np.isfinite(velocities_rps))):
-        return math.inf
-    tq, wq = simpson_points(T, opts.n_intervals)
-    tq = np.clip(tq, t_s[0], t_s[-1])
-    qf = CubicSpline(t_s, angles_rad, axis=0)(tq).T
-    qdf = CubicSpline(t_s, velocities_rps, axis=0)(tq).T
-    tau = CubicSpline(t_s, moments_nm, axis=0)(tq).T if moments_nm.shape[1] else np.zeros((0, tq.size))
-    ref = reference_columns(reference_matrix(reference), tq, T)
-    w = cost_weights(model, reference, opts)
-    f = point_cost_function(model, opts).map(tq.size)
-    values = np.asarray(f(qf, qdf, tau, ref, tq[None, :], np.repeat(w[:, None], tq.size, axis=1))).ravel()
-    total = float(values @ wq)
-    return total if math.isfinite(total) else math.inf
+    """The solver's cost of a sampled trajectory (see :class:`SampledCost`; shapes there)."""
+    return SampledCost(model, reference, opts)(t_s, angles_rad, velocities_rps, moments_nm)
 
 
 def tracking_cost(sim, reference: ModelReference, *, options, with_moments: bool = True) -> float:

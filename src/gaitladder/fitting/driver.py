@@ -23,7 +23,7 @@ import numpy as np
 
 from gaitladder.dynamics.actuation import MomentSchedule, node_times
 from gaitladder.fitting.collocation import CollocationMethod
-from gaitladder.fitting.cost import simulated_cost
+from gaitladder.fitting.cost import SampledCost
 from gaitladder.fitting.guess import initial_state, perturb, reference_guess, spread_switch_times
 from gaitladder.fitting.options import MAX_INTERVALS, RESIM_TOLERANCE_DEG, FitOptions, default_moment_weight
 from gaitladder.fitting.result import FitResult, Solution, finish
@@ -108,7 +108,8 @@ def solve(model, reference, opts: FitOptions, plan: tuple, say) -> Solution:
     trials = [base] + [perturb(base, rng, opts.perturbation, T) for _ in range(opts.starts - 1)]
     start = initial_state(model, plan[0].name, base)
     held = plan[0].name if len(plan) == 1 else None
-    scores = [trial_cost(model, reference, opts, held, g.nodes_nm, start) for g in trials]
+    scorer = SampledCost(model, reference, opts)
+    scores = [trial_cost(model, reference, opts, held, g.nodes_nm, start, scorer=scorer) for g in trials]
     order = sorted(range(len(trials)), key=lambda i: (scores[i], i))[:opts.refine]
     say(f"{model.name}: global stage scored {len(trials)} trial point(s); best {scores[order[0]]:.4g} "
         f"(trial {order[0] + 1}); local solve from the best {len(order)}")
@@ -128,10 +129,11 @@ def solve(model, reference, opts: FitOptions, plan: tuple, say) -> Solution:
                     iterations=iterations + problem.iterations, start_costs=tuple(scores))
 
 
-def trial_cost(model, reference, opts, phase_held, nodes_nm, initial) -> float:
+def trial_cost(model, reference, opts, phase_held, nodes_nm, initial, *, scorer: SampledCost | None = None) -> float:
     """The solver's cost of one trial point, by forward simulation with the plain simulator.
 
     inf when the simulation fails: raises, reports ``success=False``, or stops short of the window.
+    ``scorer``: a prepared :class:`SampledCost` of the same model, reference and options.
     """
     moments = MomentSchedule(joints=model.moment_joints, times_s=node_times(reference.duration_s, opts.n_nodes),
                              nodes_nm=nodes_nm)
@@ -142,4 +144,5 @@ def trial_cost(model, reference, opts, phase_held, nodes_nm, initial) -> float:
         return math.inf
     if not getattr(sim, "success", True):
         return math.inf
-    return simulated_cost(model, reference, opts, sim.t_s, sim.angles_rad, sim.velocities_rps, sim.moments_nm)
+    scorer = scorer or SampledCost(model, reference, opts)
+    return scorer(sim.t_s, sim.angles_rad, sim.velocities_rps, sim.moments_nm)

@@ -1,0 +1,109 @@
+"""Benchmark: warm fit times (Models 4, 5), a subject never seen before against a warm fit, and `gaitladder reproduce` warm.
+
+Figures printed (all wall times, medians):
+
+1. ``fit(model, model_reference(model))`` with default options for the paper
+   subject, ``--repeats`` runs in this process after one warm-up fit (compiled
+   NLPs, derivations and simulator in memory): targets Model 5 <= 1.4 s; with
+   a breakdown of one warm fit by stage (from the fit's progress messages);
+2. the first fit of each of ``--subjects`` new subjects (mass, height never
+   fitted before in this process), divided by the warm fit: target <= 1.2
+   (the fitting stage compiles nothing per subject when the derivation offers
+   the subject as parameters, ``PhaseEquations.implicit_p``; printed);
+3. ``gaitladder reproduce`` in ``--reproduce-runs`` fresh processes (warm disk
+   caches): target <= 6 s.
+
+Run: ``python benchmarks/fit.py [--models 4,5] [--repeats 5] [--reproduce-runs 3]``.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).parent))
+from _machine import machine_lines  # noqa: E402
+
+from gaitladder.dynamics.lagrange import derive  # noqa: E402
+from gaitladder.fitting import fit  # noqa: E402
+from gaitladder.model.description import PAPER_SUBJECT, build_model  # noqa: E402
+from gaitladder.reference.gait_table import model_reference  # noqa: E402
+
+NEW_SUBJECTS = ((62.0, 1.66), (71.5, 1.73), (93.0, 1.88))
+"""(mass kg, height m) of subjects the benchmark has not fitted before."""
+
+
+def timed_fit(model, ref, messages=None):
+    t0 = time.perf_counter()
+    say = None if messages is None else (lambda s: messages.append((time.perf_counter() - t0, s)))
+    result = fit(model, ref, progress=say)
+    return time.perf_counter() - t0, result
+
+
+def warm(number: int, repeats: int) -> float:
+    model = build_model(number, **PAPER_SUBJECT)
+    ref = model_reference(model)
+    first, _ = timed_fit(model, ref)
+    times = [timed_fit(model, ref)[0] for _ in range(repeats)]
+    messages = []
+    _, result = timed_fit(model, ref, messages)
+    print(f"Model {number}: warm fit median {statistics.median(times):.3f} s over {repeats} "
+          f"(min {min(times):.3f}, max {max(times):.3f}); first fit in this process {first:.2f} s; "
+          f"cost {result.cost:.6g}, {result.iterations} IPOPT iterations")
+    last = 0.0
+    for t, msg in messages:
+        print(f"    +{t - last:.3f} s  {msg}")
+        last = t
+    return statistics.median(times)
+
+
+def new_subjects(number: int, warm_s: float, count: int) -> None:
+    for mass, height in NEW_SUBJECTS[:count]:
+        model = build_model(number, mass_kg=mass, height_m=height)
+        ref = model_reference(model)
+        t, result = timed_fit(model, ref)
+        eq = derive(model, model.phases[0].name)
+        parametric = hasattr(eq, "implicit_p")
+        print(f"Model {number}, new subject {mass} kg {height} m: first fit {t:.3f} s = {t / warm_s:.2f}x the warm "
+              f"fit (target <= 1.2); success {result.success}, cost {result.cost:.6g}; subject as NLP parameters: "
+              f"{'yes' if parametric else 'no (derivation binds the subject: a new NLP per subject)'}")
+
+
+def reproduce(runs: int) -> None:
+    walls = []
+    for i in range(runs):
+        with tempfile.TemporaryDirectory() as tmp:
+            cmd = [sys.executable, "-m", "gaitladder.cli.main", "--quiet", "reproduce", "--out", f"{tmp}/r"]
+            t0 = time.perf_counter()
+            subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            walls.append(time.perf_counter() - t0)
+            summary = json.loads(Path(f"{tmp}/r/reproduce.json").read_text())
+            fits = summary["fit_wall_time_s"]
+            print(f"reproduce run {i + 1}: {walls[-1]:.2f} s wall (fresh process), fits "
+                  f"{sum(fits.values()):.2f} s: " + ", ".join(f"M{k} {v:.2f}" for k, v in fits.items()))
+    if walls:
+        print(f"reproduce: median {statistics.median(walls):.2f} s over {runs} fresh processes (target <= 6 s)")
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--models", default="4,5")
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--subjects", type=int, default=3)
+    ap.add_argument("--reproduce-runs", type=int, default=3)
+    args = ap.parse_args()
+    for line in machine_lines():
+        print(line)
+    for number in (int(s) for s in args.models.split(",")):
+        w = warm(number, args.repeats)
+        new_subjects(number, w, args.subjects)
+    reproduce(args.reproduce_runs)
+
+
+if __name__ == "__main__":
+    main()
