@@ -14,7 +14,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).parent))
 from _machine import machine_lines  # noqa: E402
 
-from gaitladder.fitting.collocation import DEFAULT_MOMENT_WEIGHTS, FitOptions, fit  # noqa: E402
+from gaitladder.fitting import FitOptions, fit  # noqa: E402
+from gaitladder.fitting.options import DEFAULT_MOMENT_WEIGHTS  # noqa: E402
 from gaitladder.model.description import build_model  # noqa: E402
 from gaitladder.reference.paper import TABLE1  # noqa: E402
 from gaitladder.reference.gait_table import model_reference  # noqa: E402
