@@ -14,6 +14,16 @@ from gaitladder.model.description import ModelDescription
 from gaitladder.reference.gait_table import ModelReference
 from gaitladder.simulation.simulator import InitialState, SimulationResult, simulate
 
+try:  # structured warnings where the simulator has them (str() is the text either way)
+    from gaitladder.simulation.warnings import SimWarning as _Structured
+except ImportError:  # pragma: no cover - older simulator: plain strings
+    _Structured = None
+
+
+def fit_warning(code: str, text: str, *, time_s: float = float("nan"), value: float | None = None):
+    """A fit's own warning: a ``SimWarning`` (``code``, ``time_s`` s, ``text``, ``value``) if available, else ``text``."""
+    return text if _Structured is None else _Structured(code, time_s, text, value)
+
 
 @dataclass(frozen=True)
 class FitResult:
@@ -121,16 +131,21 @@ def finish(model, reference, opts, sol: Solution, wall_s: float, phase_held: str
     sim = simulate(model, moments=moments, initial=sol.initial, duration_s=reference.duration_s, phase=phase_held)
     warnings = list(sim.warnings)
     sim_ok = getattr(sim, "success", True) and sim.t_s.size >= 2 and abs(sim.t_s[-1] - reference.duration_s) < 1e-9
+    at = float("nan")
     if sim_ok:
-        resim = CubicSpline(sim.t_s, sim.angles_rad, axis=0)(sol.t_s)
-        deviation = float(np.max(np.abs(resim - sol.angles_rad)) * DEG_PER_RAD)
+        gap = np.abs(CubicSpline(sim.t_s, sim.angles_rad, axis=0)(sol.t_s) - sol.angles_rad)
+        deviation = float(np.max(gap) * DEG_PER_RAD)
+        at = float(sol.t_s[np.unravel_index(np.argmax(gap), gap.shape)[0]])
     else:
         deviation = float("inf")
+        warnings.append(fit_warning("resimulation_failed", "the re-simulation of the fitted variables failed: "
+                                    f"{getattr(sim, 'message', 'it stopped early')}"))
     if deviation > RESIM_TOLERANCE_DEG:
-        warnings.append(f"re-simulation deviates from the optimiser's trajectory by {deviation:.3f} deg "
-                        f"(> {RESIM_TOLERANCE_DEG} deg): refine the mesh (n_intervals)")
+        warnings.append(fit_warning(
+            "resimulation_deviates", f"re-simulation deviates from the optimiser's trajectory by {deviation:.3f} deg "
+            f"(> {RESIM_TOLERANCE_DEG} deg): refine the mesh (n_intervals)", time_s=at, value=deviation))
     if not sol.success:
-        warnings.append(f"the optimiser did not converge: {sol.status}")
+        warnings.append(fit_warning("not_converged", f"the optimiser did not converge: {sol.status}"))
     message = (f"converged ({sol.status})" if sol.success else f"the optimiser did not converge: {sol.status}")
     return FitResult(
         model=model, reference=reference, options=opts, initial=sol.initial, moments=moments, simulation=sim,

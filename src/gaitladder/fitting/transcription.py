@@ -9,6 +9,8 @@ of the same model structure, options and mesh (:func:`compiled`).
 from __future__ import annotations
 
 from collections import OrderedDict
+import hashlib
+import json
 from dataclasses import dataclass
 from typing import Callable, Protocol
 
@@ -56,7 +58,19 @@ def dynamics(model: ModelDescription, phase: str) -> Dynamics:
     implicit = ca.Function("implicit_p", [q, qd, qdd, tau, p], [eq.implicit(q, qd, qdd, tau)])
     outputs = ca.Function("outputs_p", [q, qd, qdd, p], [eq.outputs_fn(q, qd, qdd)])
     accel = ca.Function("accel_p", [q, qd, tau, p], [eq.accel_sx_fn(q, qd, tau)])
-    return Dynamics(eq=eq, implicit=implicit, outputs=outputs, accel=accel, params=np.zeros(0), key=(model, phase))
+    return Dynamics(eq=eq, implicit=implicit, outputs=outputs, accel=accel, params=np.zeros(0),
+                    key=(description_key(model), phase))
+
+
+def description_key(model: ModelDescription):
+    """A hashable key equal for equal descriptions: the description itself, or a digest of ``to_dict()``
+    when it holds an unhashable mapping (e.g. a user's ``MappingProxyType`` landmarks)."""
+    try:
+        hash(model)
+        return model
+    except TypeError:
+        text = json.dumps(model.to_dict(), sort_keys=True, default=repr)
+        return ("description", hashlib.sha256(text.encode()).hexdigest())
 
 
 # --------------------------------------------------------------------------- the phase plan, from the model's data
