@@ -55,7 +55,7 @@ class FitResult:
     status : str
         IPOPT's return status string of the final solve (as in ``fit.json``'s ``solver_status``).
     success : bool
-        Whether the final solve converged (the same rule for every method).
+        Whether the final solve converged (the same rule for every method) and its re-simulation ran to the end.
     message : str
         One line saying what happened (converged, or why not).
     iterations : int
@@ -71,10 +71,13 @@ class FitResult:
         Cost of each trial point of the global stage (forward simulation; inf where it failed).
     phase_held : str or None
         The phase held throughout, when the fit was asked to hold one.
-    warnings : tuple
-        The re-simulation's warnings and the fit's own (each ``str()`` is its text).
+    warnings : tuple of str
+        The re-simulation's warnings and the fit's own, as text (``fit.json``'s ``warnings``).
     switch_times_s : tuple of float
         The optimiser's switch times, one per phase transition, s.
+    warning_details : tuple
+        The same warnings as structured objects (``SimWarning``: code, time, text, value) where the
+        simulator provides them, else their text; ``str()`` of each is the entry of ``warnings``.
     """
 
     model: ModelDescription
@@ -102,6 +105,7 @@ class FitResult:
     warnings: tuple = field(default_factory=tuple)
     message: str = ""
     switch_times_s: tuple = field(default_factory=tuple)
+    warning_details: tuple = field(default_factory=tuple)
 
 
 @dataclass(frozen=True)
@@ -146,14 +150,21 @@ def finish(model, reference, opts, sol: Solution, wall_s: float, phase_held: str
             f"(> {RESIM_TOLERANCE_DEG} deg): refine the mesh (n_intervals)", time_s=at, value=deviation))
     if not sol.success:
         warnings.append(fit_warning("not_converged", f"the optimiser did not converge: {sol.status}"))
-    message = (f"converged ({sol.status})" if sol.success else f"the optimiser did not converge: {sol.status}")
+    success = sol.success and sim_ok
+    if not sol.success:
+        message = f"the optimiser did not converge: {sol.status}"
+    elif not sim_ok:
+        message = f"the optimiser converged ({sol.status}) but the re-simulation of its variables failed"
+    else:
+        message = f"converged ({sol.status})"
     return FitResult(
         model=model, reference=reference, options=opts, initial=sol.initial, moments=moments, simulation=sim,
         optimiser_t_s=sol.t_s, optimiser_angles_rad=sol.angles_rad, cost=sol.cost, status=sol.status,
-        success=sol.success, message=message, iterations=sol.iterations, wall_time_s=wall_s,
+        success=success, message=message, iterations=sol.iterations, wall_time_s=wall_s,
         resim_max_deviation_deg=deviation, switch_time_s=sol.switch_times_s[0] if sol.switch_times_s else None,
         switch_times_s=tuple(sol.switch_times_s), heel_rise_time_s=sim.heel_rise_time_s(),
-        start_costs=sol.start_costs, phase_held=phase_held, warnings=tuple(warnings),
+        start_costs=sol.start_costs, phase_held=phase_held, warnings=tuple(str(w) for w in warnings),
+        warning_details=tuple(warnings),
         **(tracking_metrics(sim, reference) if sim_ok else _nan_metrics(model)))
 
 
