@@ -25,6 +25,7 @@ solver's own cost of that trial.
 """
 from __future__ import annotations
 
+import hashlib
 import math
 
 import casadi as ca
@@ -119,6 +120,11 @@ def reference_matrix(reference: ModelReference) -> np.ndarray:
     """(REFERENCE_NODES, 2S + m) node values of the reference spline: angles rad, rates rad/s, moments N*m."""
     a, v, tau = reference.at(node_times(reference.duration_s, REFERENCE_NODES))
     return np.hstack([a, v, tau])
+
+
+def reference_digest(reference: ModelReference) -> str:
+    """A hex digest of :func:`reference_matrix` (what a transcription that builds the reference in depends on)."""
+    return hashlib.sha256(np.ascontiguousarray(reference_matrix(reference)).tobytes()).hexdigest()
 
 
 def reference_columns(matrix: np.ndarray, t_s: np.ndarray, duration_s: float) -> np.ndarray:

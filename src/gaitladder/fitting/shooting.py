@@ -37,7 +37,7 @@ import numpy as np
 
 from gaitladder.dynamics.actuation import _bspline, _coefficient_map
 from gaitladder.fitting.cost import (REFERENCE_NODES, cost_weights, full_selection, point_cost_function,
-                                     reference_matrix)
+                                     reference_digest, reference_matrix)
 from gaitladder.fitting.guess import Guess
 from gaitladder.fitting.transcription import (EVENTS, CompiledNLP, compiled, contact_parameters, initial_from,
                                               model_key, phase_plan, structural_options)
@@ -74,23 +74,24 @@ class RK4Shooting:
         self.S, self.m, self.K = len(self.names), len(model.moment_joints), opts.n_nodes
         self.n_switch = len(plan) - 1
         self._cost = point_cost_function(model, opts)
+        # The reference is built in as constants: as an input at symbolic (switch-dependent) grid times
+        # its adjoints made the exact Hessian several times dearer. The cache key holds its digest.
+        self._refc = ca.DM(_coefficient_map(REFERENCE_NODES) @ reference_matrix(reference))
         self._build()
 
     def parameters(self, model, reference, opts) -> np.ndarray:
         """The NLP parameter vector for ``model``'s subject, ``reference`` and ``opts``' weights."""
         plan = phase_plan(model, tuple(s.name for s in self.plan))
-        refc = _coefficient_map(REFERENCE_NODES) @ reference_matrix(reference)
-        return np.concatenate([refc.ravel(order="F"), cost_weights(model, reference, opts),
-                               contact_parameters(model)] + [s.dyn.params for s in plan])
+        return np.concatenate([cost_weights(model, reference, opts), contact_parameters(model)]
+                              + [s.dyn.params for s in plan])
 
     def _functions(self, spec):
         """SX ``step(x, t, h, coef, p) -> [x+, x'(t)]``, ``slope(x, t, coef, p)`` and
-        ``point(x, t, coef, refc, w, p, c) -> [integrand, event gap]``."""
+        ``point(x, t, coef, w, p, c) -> [integrand, event gap]``."""
         n, K, T, dyn = spec.eq.n, self.K, self.T, spec.dyn
         x, t, h = ca.SX.sym("x", 2 * n), ca.SX.sym("t"), ca.SX.sym("h")
         coef = ca.SX.sym("coef", K + 2, self.m)
         p, c = ca.SX.sym("p", dyn.params.size), ca.SX.sym("c", 2)
-        refc = ca.SX.sym("refc", REFERENCE_NODES + 2, 2 * self.S + self.m)
         w = ca.SX.sym("w", 2 * self.S + 4)
 
         def rhs(state, time):
@@ -104,21 +105,20 @@ class RK4Shooting:
         slope = ca.Function("slope", [x, t, coef, p], [k1])
         sel, off = full_selection(self.model, spec.eq)
         q, qd, u = x[:n], x[n:], _spline_value(t, coef, T, K)
-        ref = _spline_value(t, refc, T, REFERENCE_NODES)
+        ref = _spline_value(t, self._refc, T, REFERENCE_NODES)
         integrand = self._cost(ca.mtimes(ca.DM(sel), q) + ca.DM(off), ca.mtimes(ca.DM(sel), qd), u, ref, t, w)
         if spec.end_event is not None:
             gap = EVENTS[spec.end_event](spec)(q, qd, dyn.accel(q, qd, u, p), p, c)
         else:
             gap = ca.SX(0)
-        point = ca.Function("point", [x, t, coef, refc, w, p, c], [integrand, gap])
+        point = ca.Function("point", [x, t, coef, w, p, c], [integrand, gap])
         return step, slope, point
 
     def _build(self):
         S, m = self.S, self.m
-        self.P_refc = ca.MX.sym("refc", REFERENCE_NODES + 2, 2 * S + m)
         self.P_w, self.P_c = ca.MX.sym("w", 2 * S + 4), ca.MX.sym("c", 2)
         self.P_dyn = [ca.MX.sym(f"p{k}", s.dyn.params.size) for k, s in enumerate(self.plan)]
-        p_all = ca.vertcat(ca.vec(self.P_refc), self.P_w, self.P_c, *self.P_dyn)
+        p_all = ca.vertcat(self.P_w, self.P_c, *self.P_dyn)
         mass = self.P_w[2 * S]
         n0 = self.plan[0].eq.n
         self.q0, self.qd0 = ca.MX.sym("q0", n0), ca.MX.sym("qd0", n0)
@@ -161,7 +161,7 @@ class RK4Shooting:
             # interpolant of its ends (O(h^4), as RK4): the quadrature points are then the collocation's.
             XM = (X[:, :N] + X[:, 1:]) / 2 + h / 8 * (KX[:, :N] - KX[:, 1:])
             tm = grid[:, :N] + h / 2
-            args = (coef, self.P_refc, self.P_w, pd, self.P_c)
+            args = (coef, self.P_w, pd, self.P_c)
             integrand, gap = point.map(N + 1)(X, grid, *args)
             integrand_mid = point.map(N)(XM, tm, *args)[0]
             self.J = self.J + (ca.sum2(integrand[:, :N] + integrand[:, 1:]) + 4 * ca.sum2(integrand_mid)) * h / (6 * self.T)
@@ -262,7 +262,7 @@ class RK4Shooting:
         """``spec``'s event function at the first phase's grid points: (times (N+1,) s, gaps (N+1,) m)."""
         _, _, point = self._functions(spec)
         grid, X = self.traj[0][1], self.traj[0][2]
-        args = (self._coef, self.P_refc, self.P_w, self.P_dyn[0], self.P_c)
+        args = (self._coef, self.P_w, self.P_dyn[0], self.P_c)
         f = ca.Function("gaps", [self._w_mx, self._p_mx], [grid, point.map(X.shape[1])(X, grid, *args)[1]])
         t, g = f(x, p)
         return np.asarray(t).ravel(), np.asarray(g).ravel()
@@ -285,7 +285,7 @@ class ShootingMethod:
 
     def _nlp(self, steps) -> CompiledNLP:
         key = ("shooting", model_key(self.plan), tuple(s.name for s in self.plan), structural_options(self.opts),
-               float(self.T), steps)
+               float(self.T), steps, reference_digest(self.ref))
         # Trials that leave the region where the integration stays finite make CasADi print a NaN warning
         # per evaluation; IPOPT rejects those steps itself (a failed solve is reported by its status).
         return compiled(key, lambda: CompiledNLP(RK4Shooting(self.model, self.ref, self.opts, self.plan, steps),
