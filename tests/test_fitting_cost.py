@@ -124,3 +124,10 @@ def test_the_cached_nlp_takes_new_weights_as_parameters():
     fresh = fit(model, ref, options=FitOptions(starts=1, moment_weight=0.3))
     assert reused.cost == pytest.approx(fresh.cost, rel=1e-9)
     assert np.allclose(reused.moments.nodes_nm, fresh.moments.nodes_nm, atol=1e-6)
+
+
+def test_result_flags_are_plain_python_types():
+    model, ref = _case(1)
+    res = fit(model, ref, options=FitOptions(starts=1))
+    assert type(res.success) is bool and type(res.status) is str and type(res.message) is str
+    assert type(res.iterations) is int and type(res.cost) is float

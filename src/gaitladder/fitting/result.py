@@ -134,7 +134,8 @@ def finish(model, reference, opts, sol: Solution, wall_s: float, phase_held: str
                              nodes_nm=sol.nodes_nm)
     sim = simulate(model, moments=moments, initial=sol.initial, duration_s=reference.duration_s, phase=phase_held)
     warnings = list(sim.warnings)
-    sim_ok = getattr(sim, "success", True) and sim.t_s.size >= 2 and abs(sim.t_s[-1] - reference.duration_s) < 1e-9
+    sim_ok = bool(getattr(sim, "success", True) and sim.t_s.size >= 2
+                  and abs(float(sim.t_s[-1]) - reference.duration_s) < 1e-9)
     at = float("nan")
     if sim_ok:
         gap = np.abs(CubicSpline(sim.t_s, sim.angles_rad, axis=0)(sol.t_s) - sol.angles_rad)
@@ -150,7 +151,7 @@ def finish(model, reference, opts, sol: Solution, wall_s: float, phase_held: str
             f"(> {RESIM_TOLERANCE_DEG} deg): refine the mesh (n_intervals)", time_s=at, value=deviation))
     if not sol.success:
         warnings.append(fit_warning("not_converged", f"the optimiser did not converge: {sol.status}"))
-    success = sol.success and sim_ok
+    success = bool(sol.success and sim_ok)
     if not sol.success:
         message = f"the optimiser did not converge: {sol.status}"
     elif not sim_ok:
