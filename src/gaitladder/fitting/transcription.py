@@ -24,6 +24,11 @@ from gaitladder.model.description import ModelDescription
 from gaitladder.simulation.simulator import InitialState
 
 COP_REACHES_MTP = "cop_reaches_mtp"
+SUBJECT_AS_PARAMETERS = True
+"""Use the derivation's subject-parameterised equations (``implicit_p``) when it has them: a new subject
+then reuses the compiled NLP (no construction), at the price of dearer evaluations (measured ~1.5x the
+IPOPT function time of the constant-folded equations on Model 5). False: the bound equations, one NLP
+per subject."""
 
 
 # --------------------------------------------------------------------------- subject-parameterised dynamics
@@ -49,7 +54,7 @@ class Dynamics:
 def dynamics(model: ModelDescription, phase: str) -> Dynamics:
     """The phase's equations with the subject as a parameter when the derivation offers it (``implicit_p``)."""
     eq = derive(model, phase)
-    if hasattr(eq, "implicit_p") and hasattr(eq, "params"):
+    if SUBJECT_AS_PARAMETERS and hasattr(eq, "implicit_p") and hasattr(eq, "params"):
         return Dynamics(eq=eq, implicit=eq.implicit_p, outputs=eq.outputs_p, accel=eq.accel_sx_p_fn,
                         params=np.asarray(eq.params, dtype=float).ravel(), key=(eq.structure_key, phase))
     n, m = eq.n, len(eq.moment_joints)
