@@ -1,0 +1,245 @@
+"""Cohorts: one task per (subject, model) on any ``concurrent.futures``-style executor, results streamed into a cohort directory.
+
+A cohort directory holds
+
+* ``subjects/<subject_id>/model<N>/`` -- each task's fit directory
+  (:func:`gaitladder.storage.fit_dir.write_fit_dir`) plus ``result.pickle``
+  (the task's :class:`SubjectModelResult`, which the cohort tables and
+  ``--resume`` read back; it is only meant for the same gaitladder version);
+* ``cohort.json`` -- the settings, versions, every task done or failed with
+  its timings (rewritten atomically after each task);
+* ``failures.csv`` -- one row per failed task with its one-line reason;
+* the cohort products (:mod:`gaitladder.products.cohort_tables`).
+
+A task counts as done when its fit directory and ``result.pickle`` exist, so
+an interrupted run (Ctrl-C, a killed process) keeps every finished task and
+``resume=True`` runs only the rest.
+"""
+from __future__ import annotations
+
+from concurrent.futures import as_completed
+from dataclasses import dataclass
+import json
+import pickle
+import time
+from pathlib import Path
+from typing import Callable, Iterable
+
+from gaitladder.errors import UserError
+from gaitladder.storage.files import _jsonable, atomic_path, atomic_write_text, versions
+from gaitladder.storage.fit_dir import write_fit_dir
+from gaitladder.study.subject import SubjectModelResult, SubjectResult, SubjectSpec, run_subject
+
+RESULT_FILE = "result.pickle"
+STATE_FILE = "cohort.json"
+FAILURES_FILE = "failures.csv"
+EXPECTED_COST = {5: 5.0, 4: 4.0, 3: 1.0, 2: 0.5, 1: 1.0}
+"""Rough relative fit times of the models: the longest tasks are submitted first so the last ones are short."""
+
+
+def cohort_tasks(specs: Iterable[SubjectSpec], *, done=frozenset()) -> list[tuple[SubjectSpec, int]]:
+    """(spec, model number) of every task not in ``done`` (a set of (subject_id, model)), longest first."""
+    tasks = [(s, n) for s in specs for n in s.models if (s.subject_id, n) not in done]
+    return sorted(tasks, key=lambda t: -EXPECTED_COST.get(t[1], 1.0))  # stable: subject order within a model
+
+
+def run_cohort(specs, executor, *, on_result: Callable[[SubjectModelResult], None] | None = None,
+               done=frozenset()) -> tuple[SubjectModelResult, ...]:
+    """Run every (subject, model) task not in ``done`` on ``executor``; results in completion order.
+
+    Parameters
+    ----------
+    specs : sequence of SubjectSpec
+    executor : object with ``submit(fn, *args, **kwargs) -> concurrent.futures.Future``
+        E.g. a ``ProcessPoolExecutor`` or :func:`gaitladder.study.engine.dask_executor`.
+    on_result : callable, optional
+        Called in this process with each result as it arrives (e.g. to write it).
+    done : set of (subject_id, model number)
+        Tasks to skip.
+
+    On an exception (e.g. KeyboardInterrupt) the tasks not yet started are
+    cancelled and the exception propagates; results already passed to
+    ``on_result`` are kept by the caller.
+    """
+    futures = [executor.submit(run_subject, spec, model_number=n) for spec, n in cohort_tasks(specs, done=done)]
+    out = []
+    try:
+        for fut in as_completed(futures):
+            res = fut.result()
+            out.append(res)
+            if on_result is not None:
+                on_result(res)
+    except BaseException:
+        for fut in futures:
+            fut.cancel()
+        raise
+    return tuple(out)
+
+
+def collect(specs, results: Iterable[SubjectModelResult]) -> tuple[SubjectResult, ...]:
+    """Task results grouped per subject, in spec order and each spec's model order."""
+    by = {(r.subject_id, r.model_number): r for r in results}
+    return tuple(SubjectResult(subject_id=s.subject_id,
+                               models=tuple(by[(s.subject_id, n)] for n in s.models if (s.subject_id, n) in by))
+                 for s in specs)
+
+
+# --------------------------------------------------------------------------- the cohort directory
+
+@dataclass(frozen=True)
+class CohortOutcome:
+    """What :func:`run_cohort_dir` did.
+
+    Attributes
+    ----------
+    out_dir : Path
+    subjects : tuple of SubjectResult
+        Every task's result, this run's and earlier runs' (spec order).
+    ran : int
+        Tasks run now.
+    skipped : int
+        Tasks already done by an earlier run (``resume``).
+    failed : tuple of SubjectModelResult
+    wall_time_s : float
+    """
+
+    out_dir: Path
+    subjects: tuple
+    ran: int
+    skipped: int
+    failed: tuple
+    wall_time_s: float
+
+
+def task_dir(out_dir, subject_id: str, model_number: int) -> Path:
+    return Path(out_dir) / "subjects" / subject_id / f"model{model_number}"
+
+
+def done_tasks(out_dir, specs) -> set[tuple[str, int]]:
+    """(subject_id, model) of every task whose fit directory and result are on disk."""
+    return {(s.subject_id, n) for s in specs for n in s.models
+            if (task_dir(out_dir, s.subject_id, n) / RESULT_FILE).is_file()
+            and (task_dir(out_dir, s.subject_id, n) / "fit.json").is_file()}
+
+
+def load_task(out_dir, subject_id: str, model_number: int) -> SubjectModelResult:
+    """A finished task read back from its ``result.pickle``."""
+    path = task_dir(out_dir, subject_id, model_number) / RESULT_FILE
+    try:
+        with open(path, "rb") as fh:
+            return pickle.load(fh)
+    except (OSError, pickle.UnpicklingError, EOFError, AttributeError, ImportError) as exc:
+        raise UserError(f"cannot read {path} ({type(exc).__name__}); delete that model directory and run "
+                        "again with --resume") from None
+
+
+def settings_of(specs) -> dict:
+    """The settings a resumed run must share with the first (options, timing), JSON-able."""
+    from dataclasses import asdict
+    first = specs[0]
+    return _jsonable({"options": asdict(first.options), "timing": first.timing})
+
+
+def run_cohort_dir(specs, out_dir, executor, *, resume: bool = False,
+                   progress: Callable[[SubjectModelResult, int, int], None] | None = None) -> CohortOutcome:
+    """Run a cohort into ``out_dir`` (see the module docstring); the products are written by the caller.
+
+    Parameters
+    ----------
+    specs : sequence of SubjectSpec
+        Sharing one options/timing (:func:`settings_of`).
+    out_dir : path
+        Created if absent (its parent must exist).
+    executor : concurrent.futures-style executor
+    resume : bool
+        Skip tasks an earlier run into ``out_dir`` finished; without it, a
+        directory holding a cohort run is refused.
+    progress : callable, optional
+        ``progress(result, finished, to_run)`` after each task is written.
+
+    Raises
+    ------
+    UserError
+        ``out_dir`` holds a run and ``resume`` is off, or holds one with other settings.
+    """
+    t0 = time.perf_counter()
+    out = Path(out_dir)
+    specs = tuple(specs)
+    state = _start_state(out, specs, resume)
+    done = done_tasks(out, specs) if resume else set()
+    (out / "subjects").mkdir(parents=True, exist_ok=True)
+    fresh = []
+
+    def write(res: SubjectModelResult) -> None:
+        tw = time.perf_counter()
+        key = f"{res.subject_id}/model{res.model_number}"
+        if res.ok:
+            d = task_dir(out, res.subject_id, res.model_number)
+            d.parent.mkdir(parents=True, exist_ok=True)
+            write_fit_dir(res.fit, d, extra={"subject_id": res.subject_id})
+            with atomic_path(d / RESULT_FILE) as tmp, open(tmp, "wb") as fh:
+                pickle.dump(res, fh, protocol=pickle.HIGHEST_PROTOCOL)
+        state["tasks"][key] = {"status": "done" if res.ok else "failed", "failure": res.failure,
+                               "task_wall_time_s": res.wall_time_s,
+                               "fit_wall_time_s": res.fit.wall_time_s if res.ok else None,
+                               "write_time_s": time.perf_counter() - tw, "finished_unix_s": time.time()}
+        atomic_write_text(out / STATE_FILE, json.dumps(_jsonable(state), indent=2, allow_nan=False) + "\n")
+        fresh.append(res)
+        if progress is not None:
+            progress(res, len(fresh), n_todo)
+
+    n_todo = len(cohort_tasks(specs, done=done))
+    try:
+        run_cohort(specs, executor, on_result=write, done=done)
+    finally:
+        state["wall_time_s"] = time.perf_counter() - t0
+        _write_failures(out, specs, state)
+        atomic_write_text(out / STATE_FILE, json.dumps(_jsonable(state), indent=2, allow_nan=False) + "\n")
+    earlier = [load_task(out, sid, n) for sid, n in sorted(done)]
+    subjects = collect(specs, earlier + fresh)
+    failed = tuple(r for s in subjects for r in s.models if not r.ok)
+    return CohortOutcome(out_dir=out, subjects=subjects, ran=len(fresh), skipped=len(done), failed=failed,
+                         wall_time_s=time.perf_counter() - t0)
+
+
+def _start_state(out: Path, specs, resume: bool) -> dict:
+    settings = settings_of(specs)
+    path = out / STATE_FILE
+    if path.is_file():
+        if not resume:
+            raise UserError(f"{out} holds a cohort run ({STATE_FILE}); give --resume to finish it, or choose a "
+                            "new --out")
+        try:
+            old = json.loads(path.read_text())
+            old_settings = old["settings"]
+        except (OSError, json.JSONDecodeError, KeyError, TypeError):
+            raise UserError(f"{path} is not a cohort state file; choose a new --out") from None
+        if old_settings != settings:
+            diff = sorted(k for k in set(old_settings["options"]) | set(settings["options"])
+                          if old_settings["options"].get(k) != settings["options"].get(k))
+            if old_settings.get("timing") != settings["timing"]:
+                diff.append("timing")
+            raise UserError(f"{out} was run with other settings ({', '.join(diff)}); resume with the same "
+                            "options, or choose a new --out")
+        tasks = {k: v for k, v in old.get("tasks", {}).items() if v.get("status") == "done"}
+    elif out.exists() and any(out.iterdir()):
+        raise UserError(f"{out} exists and is not a cohort directory; choose a new or empty --out")
+    else:
+        tasks = {}
+    return {"settings": settings, "subjects": [s.subject_id for s in specs],
+            "models": sorted({n for s in specs for n in s.models}), "versions": versions(), "tasks": tasks}
+
+
+def _write_failures(out: Path, specs, state: dict) -> None:
+    lines = ["subject_id,model,reason"]
+    for s in specs:
+        for n in s.models:
+            t = state["tasks"].get(f"{s.subject_id}/model{n}")
+            if t and t["status"] == "failed":
+                reason = t["failure"].replace('"', "'")
+                lines.append(f'{s.subject_id},{n},"{reason}"')
+    atomic_write_text(out / FAILURES_FILE, "\n".join(lines) + "\n")
+
+
+__all__ = ["run_cohort", "cohort_tasks", "collect", "run_cohort_dir", "CohortOutcome", "done_tasks", "load_task",
+           "task_dir", "settings_of", "RESULT_FILE", "STATE_FILE", "FAILURES_FILE"]

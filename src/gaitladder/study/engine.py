@@ -1,0 +1,100 @@
+"""Where a cohort runs: a Dask ``LocalCluster`` of single-threaded worker processes, or an existing Dask scheduler.
+
+Both are handed to :func:`gaitladder.study.cohort.run_cohort` as a
+``concurrent.futures``-style executor (``Client.get_executor``), so the
+cohort code never depends on Dask.
+
+One thread per worker process: a fit spends its time in IPOPT, MUMPS and
+CasADi's compiled functions, which keep the GIL for long stretches, and
+CasADi function objects are not safe to call from two threads at once; so
+threads would only serialise (or crash) where processes run in parallel.
+``benchmarks/cohort.py`` measures it.
+"""
+from __future__ import annotations
+
+import contextlib
+import logging
+import os
+from pathlib import Path
+
+from gaitladder.errors import UserError
+
+CONNECT_TIMEOUT_S = 6.0
+"""How long to try to reach an existing scheduler before giving up, s (the CLI must fail within 10 s)."""
+
+
+def default_workers() -> int:
+    """The machine's cores available to this process (the default of ``--workers``)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
+
+
+@contextlib.contextmanager
+def dask_executor(*, workers: int | None = None, scheduler: str | None = None,
+                  connect_timeout_s: float = CONNECT_TIMEOUT_S):
+    """Yield a ``concurrent.futures``-style executor on Dask; close what it opened on exit (also on Ctrl-C).
+
+    Parameters
+    ----------
+    workers : int, optional
+        Worker processes of a new LocalCluster (one thread each); default :func:`default_workers`.
+    scheduler : str, optional
+        ``tcp://HOST:PORT`` (or any Dask address) or the path of a scheduler file of a
+        running cluster, instead of a new LocalCluster.
+    connect_timeout_s : float
+
+    Raises
+    ------
+    UserError
+        The scheduler cannot be reached, or both ``workers`` and ``scheduler`` were given.
+    """
+    from distributed import Client, LocalCluster
+
+    if workers is not None and scheduler is not None:
+        raise UserError("--workers and --scheduler exclude each other; give the worker count of a new local "
+                        "cluster or the address of an existing one")
+    cluster = None
+    if scheduler is None:
+        n = default_workers() if workers is None else int(workers)
+        if n < 1:
+            raise UserError(f"worker count must be >= 1, got {n}; e.g. --workers 2")
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                               silence_logs=logging.ERROR)
+        client = Client(cluster)
+    else:
+        client = _connect(scheduler, connect_timeout_s)
+    try:
+        executor = client.get_executor(pure=False)
+        executor.client = client  # for callers that want worker information (benchmarks)
+        yield executor
+    finally:
+        with contextlib.suppress(Exception):
+            client.close(timeout=10)
+        if cluster is not None:
+            with contextlib.suppress(Exception):
+                cluster.close(timeout=10)
+
+
+def _connect(scheduler: str, timeout_s: float):
+    from distributed import Client
+
+    looks_like_address = "://" in scheduler or (":" in scheduler and not Path(scheduler).exists())
+    try:
+        if looks_like_address:
+            return Client(scheduler, timeout=f"{timeout_s}s")
+        path = Path(scheduler)
+        if not path.is_file():
+            raise UserError(f"scheduler file {path} does not exist; give tcp://HOST:PORT or the file written by "
+                            "'dask scheduler --scheduler-file'")
+        return Client(scheduler_file=str(path), timeout=f"{timeout_s}s")
+    except UserError:
+        raise
+    except (OSError, TimeoutError, ValueError) as exc:
+        reason = " ".join(str(exc).split()) or type(exc).__name__
+        raise UserError(f"cannot reach the Dask scheduler {scheduler} ({reason[:160]}); start it or check the "
+                        "address, or leave out --scheduler for a local cluster") from None
+
+
+__all__ = ["dask_executor", "default_workers", "CONNECT_TIMEOUT_S"]

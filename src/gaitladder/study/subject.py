@@ -1,0 +1,211 @@
+"""One subject's run: its specification (trial, mass, height, models, options) and the pure, picklable fits of its models.
+
+:func:`run_subject` prints nothing, writes nothing and depends only on its
+argument, so it can run in any process -- a ``concurrent.futures`` pool or a
+Dask worker -- and its result travels back by pickle. Two runs of the same
+spec give the same fits bit for bit (the multi-start is seeded by
+``FitOptions.seed``), except for the wall times.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+import time
+from pathlib import Path
+
+from gaitladder.errors import UserError
+from gaitladder.fitting.collocation import FitOptions, FitResult, fit
+from gaitladder.model.description import MODEL_NUMBERS, build_model
+from gaitladder.reference.gait_table import TIMINGS, GaitTable, load_gait_table, model_reference
+
+TRIAL_SUFFIXES = (".csv", ".c3d")
+"""Trial files a subject can name: a gait-table CSV, or a C3D when :mod:`gaitladder.reference.trial` is installed."""
+SIDES = ("right", "left")
+
+
+@dataclass(frozen=True)
+class SubjectSpec:
+    """What to fit for one subject.
+
+    Attributes
+    ----------
+    subject_id : str
+    trial : GaitTable or str
+        The subject's stride: a gait table, or the path of a gait-table CSV
+        (or a ``.c3d``, see :func:`load_subject_table`), read in the process that fits.
+    mass_kg : float
+        Body mass, kg (required: no default subject is assumed).
+    height_m : float
+        Body height, m (required).
+    options : FitOptions
+        Shared by every model; ``options.seed`` makes the run reproducible.
+    models : tuple of int
+        Models of the ladder to fit (1-5).
+    timing : {"paper", "natural"}
+    side : {"right", "left"} or None
+        The stance side of the trial (used when a trial holds both).
+    group : str or None
+        The subject's group in the cohort tables (e.g. "control").
+    stride : int or None
+        Which stride of a multi-stride trial (1-based); a gait table holds one.
+    stride_time_s : float or None
+        Stride duration of a gait-table CSV, s (None: its ``# stride_time_s`` line, else Winter's).
+    """
+
+    subject_id: str
+    trial: object
+    mass_kg: float | None
+    height_m: float | None
+    options: FitOptions
+    models: tuple = MODEL_NUMBERS
+    timing: str = "paper"
+    side: str | None = None
+    group: str | None = None
+    stride: int | None = None
+    stride_time_s: float | None = None
+
+    def __post_init__(self):
+        where = f"subject {self.subject_id!r}"
+        missing = [n for n in ("mass_kg", "height_m") if getattr(self, n) is None]
+        if missing:
+            raise UserError(f"{where} has no {' and no '.join(missing)}; give it in the manifest or in the "
+                            f"trial file's header ('# mass_kg = 70', '# height_m = 1.75')")
+        if not isinstance(self.trial, (GaitTable, str)):
+            raise UserError(f"{where}: trial must be a GaitTable or a path string, got {type(self.trial).__name__}; "
+                            "pass str(path)")
+        bad = [n for n in self.models if n not in MODEL_NUMBERS]
+        if bad or not self.models or len(set(self.models)) != len(self.models):
+            raise UserError(f"{where}: models {self.models} must be distinct numbers from "
+                            f"{', '.join(map(str, MODEL_NUMBERS))}; e.g. models=(1, 2, 3)")
+        if self.timing not in TIMINGS:
+            raise UserError(f"{where}: unknown timing {self.timing!r}; choose paper or natural")
+        if self.side is not None and self.side not in SIDES:
+            raise UserError(f"{where}: side {self.side!r} is neither right nor left; give right or left")
+        if self.stride is not None and not (isinstance(self.stride, int) and self.stride >= 1):
+            raise UserError(f"{where}: stride {self.stride!r} must be an integer >= 1 (1 = the first stride)")
+
+
+@dataclass(frozen=True)
+class SubjectModelResult:
+    """One (subject, model) task's outcome: the fit, or why there is none.
+
+    Attributes
+    ----------
+    subject_id : str
+    model_number : int
+    fit : FitResult or None
+        None when the task failed.
+    unregularised : FitResult or None
+        Model 1 only: a second one-start fit without the pull towards the reference
+        moments, which the paper's first finding is judged against (as in ``reproduce``).
+    failure : str or None
+        One line saying why the task failed (None on success).
+    wall_time_s : float
+        Time of the whole task in its worker, s.
+    """
+
+    subject_id: str
+    model_number: int
+    fit: FitResult | None
+    unregularised: FitResult | None
+    failure: str | None
+    wall_time_s: float
+
+    @property
+    def ok(self) -> bool:
+        return self.failure is None
+
+
+@dataclass(frozen=True)
+class SubjectResult:
+    """Every model of one subject (:class:`SubjectModelResult` in ``spec.models`` order)."""
+
+    subject_id: str
+    models: tuple = field(default_factory=tuple)
+
+    def fits(self) -> dict:
+        """Model number -> FitResult of the models that succeeded."""
+        return {r.model_number: r.fit for r in self.models if r.ok}
+
+
+def load_subject_table(spec: SubjectSpec) -> GaitTable:
+    """The subject's gait table: ``spec.trial`` itself, a gait-table CSV, or a C3D through the trial reader.
+
+    Raises
+    ------
+    UserError, ReferenceError
+        An unreadable or unknown trial file; a ``.c3d`` without :mod:`gaitladder.reference.trial`.
+    """
+    if isinstance(spec.trial, GaitTable):
+        return spec.trial
+    path = Path(spec.trial)
+    suffix = path.suffix.lower()
+    if suffix == ".c3d":
+        return _c3d_table(path, spec)
+    if suffix != ".csv":
+        raise UserError(f"subject {spec.subject_id!r}: trial {path} is neither a gait-table .csv nor a .c3d; "
+                        "convert it with 'gaitladder markers' or 'gaitladder trial'")
+    if spec.stride not in (None, 1):
+        raise UserError(f"subject {spec.subject_id!r}: a gait table holds one stride, but stride {spec.stride} "
+                        "was asked for; leave stride empty")
+    return load_gait_table(path, stride_time_s=spec.stride_time_s)
+
+
+def _c3d_table(path: Path, spec: SubjectSpec) -> GaitTable:
+    """A C3D trial as a gait table via :mod:`gaitladder.reference.trial` (the hook for the lab-trial reader)."""
+    try:
+        from gaitladder.reference import trial as trial_reader
+    except ImportError:
+        raise UserError(f"subject {spec.subject_id!r}: reading {path} needs the C3D trial reader, which this "
+                        "installation lacks; convert it with 'gaitladder markers' to a gait-table CSV") from None
+    build = getattr(trial_reader, "build_trial", None) or getattr(trial_reader, "load_trial")
+    kwargs = {"side": spec.side, "stride": spec.stride, "mass_kg": spec.mass_kg, "height_m": spec.height_m}
+    built = build(path, **{k: v for k, v in kwargs.items() if v is not None})
+    for table in (built, getattr(built, "table", None), getattr(built, "gait_table", None)):
+        if isinstance(table, GaitTable):
+            return table
+    to_table = getattr(built, "to_gait_table", None)
+    if callable(to_table):
+        return to_table()
+    raise UserError(f"subject {spec.subject_id!r}: the trial reader gave a {type(built).__name__}, not a gait "
+                    "table; write the trial as a gait-table CSV with 'gaitladder trial' and list that")
+
+
+def run_subject(spec: SubjectSpec, *, model_number: int | None = None):
+    """Fit one model of a subject (``model_number``) -> :class:`SubjectModelResult`, or all -> :class:`SubjectResult`.
+
+    A failure of a model (unreadable trial, implausible subject, solver error)
+    is caught and returned as its one-line ``failure``; nothing is printed.
+    """
+    if model_number is None:
+        return SubjectResult(subject_id=spec.subject_id,
+                             models=tuple(run_subject(spec, model_number=n) for n in spec.models))
+    t0 = time.perf_counter()
+    try:
+        main, free = _fit_model(spec, model_number)
+        failure = None
+    except Exception as exc:  # one subject's failure must not stop the cohort; its reason is kept
+        main, free, failure = None, None, one_line_reason(exc)
+    return SubjectModelResult(subject_id=spec.subject_id, model_number=model_number, fit=main,
+                              unregularised=free, failure=failure, wall_time_s=time.perf_counter() - t0)
+
+
+def _fit_model(spec: SubjectSpec, n: int) -> tuple[FitResult, FitResult | None]:
+    table = load_subject_table(spec)
+    model = build_model(n, mass_kg=float(spec.mass_kg), height_m=float(spec.height_m))
+    ref = model_reference(model, table=table, timing=spec.timing)
+    main = fit(model, ref, options=spec.options)
+    free = None
+    if n == 1:
+        # Finding 1 is about the moment the kinematics need, so it is judged on a fit without the pull.
+        free = fit(model, ref, options=replace(spec.options, moment_weight=0.0, starts=1))
+    return main, free
+
+
+def one_line_reason(exc: BaseException) -> str:
+    """``exc`` as one line: its message (type name first unless it is a user-input error)."""
+    text = " ".join(str(exc).split()) or "no message"
+    return text if isinstance(exc, ValueError) else f"{type(exc).__name__}: {text}"
+
+
+__all__ = ["SubjectSpec", "SubjectModelResult", "SubjectResult", "run_subject", "load_subject_table",
+           "one_line_reason", "TRIAL_SUFFIXES", "SIDES"]
