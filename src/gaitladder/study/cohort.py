@@ -202,6 +202,53 @@ def run_cohort_dir(specs, out_dir, executor, *, resume: bool = False,
                          wall_time_s=time.perf_counter() - t0)
 
 
+PRODUCT_FILES = ("cohort_table.csv", "cohort_table.md", "findings.csv", "findings.md", "mechanisms.csv")
+"""The cohort products :func:`write_cohort_products` writes (plus ``grf_model<N>.png`` figures)."""
+
+
+def write_cohort_products(outcome: CohortOutcome, specs, *, figures: bool = True) -> list[Path]:
+    """Write the cohort tables (and figures) of every successful task into ``outcome.out_dir``; returns the paths."""
+    from gaitladder.products.cohort_tables import (cohort_findings, cohort_findings_csv, cohort_findings_markdown,
+                                                   cohort_mechanism_rows, cohort_mechanisms_csv, cohort_table_csv,
+                                                   cohort_table_markdown, cohort_table_rows)
+    out = Path(outcome.out_dir)
+    groups = {s.subject_id: s.group for s in specs}
+    fits = {r.subject_id: r.fits() for r in outcome.subjects}
+    unreg = {r.subject_id: m.unregularised for r in outcome.subjects for m in r.models
+             if m.ok and m.unregularised is not None}
+    first = specs[0]
+    note = (f"{len(specs)} subject(s); timing {first.timing}; method {first.options.method}, "
+            f"{first.options.starts} start(s), seed {first.options.seed}; {len(outcome.failed)} task(s) failed "
+            f"(see {FAILURES_FILE}). Each subject's RMS errors are against that subject's own reference.")
+    rows = cohort_table_rows(fits, groups)
+    found = cohort_findings(fits, groups, unregularised=unreg)
+    texts = {"cohort_table.csv": cohort_table_csv(rows), "cohort_table.md": cohort_table_markdown(rows, note=note),
+             "findings.csv": cohort_findings_csv(found),
+             "findings.md": cohort_findings_markdown(found, preface=note + " Model 1's finding is judged against a "
+                                                     "second Model 1 fit without the pull towards the moments."),
+             "mechanisms.csv": cohort_mechanisms_csv(cohort_mechanism_rows(fits, groups))}
+    paths = [atomic_write_text(out / name, text) for name, text in texts.items()]
+    if figures:
+        from gaitladder.products.cohort_figures import write_cohort_figures
+        models = sorted({n for f in fits.values() for n in f})
+        paths += write_cohort_figures({n: {sid: f[n] for sid, f in fits.items() if n in f} for n in models}, out)
+    return paths
+
+
+def check_cohort_dir(out_dir, specs, *, resume: bool) -> int:
+    """Check before any work that ``out_dir`` can take this run; returns the number of tasks to run.
+
+    Raises
+    ------
+    UserError
+        As :func:`run_cohort_dir` would.
+    """
+    specs = tuple(specs)
+    _start_state(Path(out_dir), specs, resume)
+    done = done_tasks(out_dir, specs) if resume else set()
+    return len(cohort_tasks(specs, done=done))
+
+
 def _start_state(out: Path, specs, resume: bool) -> dict:
     settings = settings_of(specs)
     path = out / STATE_FILE
@@ -231,15 +278,20 @@ def _start_state(out: Path, specs, resume: bool) -> dict:
 
 
 def _write_failures(out: Path, specs, state: dict) -> None:
-    lines = ["subject_id,model,reason"]
+    """``failures.csv``: one row per failed subject -- the models that failed and the one-line reason(s)."""
+    lines = ["subject_id,models,reason"]
     for s in specs:
-        for n in s.models:
-            t = state["tasks"].get(f"{s.subject_id}/model{n}")
-            if t and t["status"] == "failed":
-                reason = t["failure"].replace('"', "'")
-                lines.append(f'{s.subject_id},{n},"{reason}"')
+        failed = [(n, state["tasks"][k]["failure"]) for n in s.models
+                  if (k := f"{s.subject_id}/model{n}") in state["tasks"] and state["tasks"][k]["status"] == "failed"]
+        if failed:
+            reasons = " | ".join(dict.fromkeys(r for _, r in failed)).replace('"', "'")
+            lines.append(f'{_cell(s.subject_id)},{" ".join(str(n) for n, _ in failed)},"{reasons}"')
     atomic_write_text(out / FAILURES_FILE, "\n".join(lines) + "\n")
 
 
+def _cell(text: str) -> str:
+    return f'"{text}"' if any(c in text for c in ',"') else text
+
+
 __all__ = ["run_cohort", "cohort_tasks", "collect", "run_cohort_dir", "CohortOutcome", "done_tasks", "load_task",
-           "task_dir", "settings_of", "RESULT_FILE", "STATE_FILE", "FAILURES_FILE"]
+           "task_dir", "settings_of", "write_cohort_products", "PRODUCT_FILES", "check_cohort_dir", "RESULT_FILE", "STATE_FILE", "FAILURES_FILE"]

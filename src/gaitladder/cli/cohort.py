@@ -1,0 +1,122 @@
+"""The ``cohort`` and ``cohort-manifest`` commands: fit many subjects on a Dask cluster, and list a folder of trials as a manifest."""
+from __future__ import annotations
+
+import argparse
+import csv
+import sys
+
+from gaitladder.cli.main import (EXIT_OK, Ui, _int_at_least, _model_number, add_out_argument, add_timing_argument,
+                                 subcommand)
+from gaitladder.errors import UserError
+
+EXIT_SOME_FAILED = 3
+EXIT_INTERRUPTED = 130
+
+
+def _models(text: str) -> tuple[int, ...]:
+    try:
+        models = tuple(_model_number(m) for m in text.split(",") if m.strip())
+    except argparse.ArgumentTypeError as exc:
+        raise UserError(f"--models: {exc}") from None
+    if not models:
+        raise UserError("--models is empty; give e.g. --models 1,2,3,4,5")
+    if len(set(models)) != len(models):
+        raise UserError(f"--models names a model twice ({text}); give each once, e.g. --models 1,2,3,4,5")
+    return models
+
+
+def _cohort_arguments(p):
+    p.add_argument("manifest", metavar="MANIFEST.csv",
+                   help="one subject a row: subject_id, trial (gait-table CSV, relative to the manifest), "
+                        "optional mass_kg, height_m, side, group, stride, stride_time_s")
+    add_out_argument(p, kind="dir", help="cohort directory: subjects/<id>/model<N>/, cohort.json, failures.csv, "
+                                         "cohort_table.csv/.md, findings.csv/.md, mechanisms.csv, grf_model<N>.png")
+    p.add_argument("--models", default="1,2,3,4,5", metavar="LIST", help="models to fit (default 1,2,3,4,5)")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=_int_at_least("workers", 1), metavar="N",
+                       help="worker processes of a local Dask cluster, one thread each (default: the machine's cores)")
+    where.add_argument("--scheduler", metavar="ADDRESS",
+                       help="an existing Dask scheduler: tcp://HOST:PORT or a scheduler file")
+    p.add_argument("--resume", action="store_true", help="finish an interrupted run into --out: skip the done tasks")
+    add_timing_argument(p, help="paper: 10-50 %% of the stride onto 0.36 s (default); natural: the stride time")
+    p.add_argument("--seed", type=_int_at_least("seed", 0), default=0, help="seed of the multi-start (default 0)")
+    p.add_argument("--starts", type=_int_at_least("starts", 1), default=16,
+                   help="trial points of each fit's global stage (default 16)")
+    p.add_argument("--no-figures", action="store_true", help="skip the grf_model<N>.png figures")
+
+
+@subcommand("cohort", help="Fit the models to every subject of a manifest on a Dask cluster; write per-subject fits "
+                           "and the cohort's Table 1, findings and mechanisms.", arguments=_cohort_arguments)
+def run_cohort_command(args, ui: Ui) -> int:
+    from gaitladder.fitting.collocation import FitOptions
+    from gaitladder.storage.files import check_output_dir
+    from gaitladder.study.cohort import check_cohort_dir, run_cohort_dir, write_cohort_products
+    from gaitladder.study.engine import dask_executor
+    from gaitladder.study.manifest import read_manifest
+
+    models = _models(args.models)
+    specs = read_manifest(args.manifest, options=FitOptions(seed=args.seed, starts=args.starts), models=models,
+                          timing=args.timing)
+    out = check_output_dir(args.out)
+    todo = check_cohort_dir(out, specs, resume=args.resume)
+    where = f"scheduler {args.scheduler}" if args.scheduler else "a local cluster"
+    ui.note(f"cohort of {len(specs)} subject(s) x models {', '.join(map(str, models))}: {todo} task(s) to run on "
+            f"{where}, {args.starts} start(s), seed {args.seed}, timing {args.timing}")
+    bar = _progress_bar(todo, ui)
+    try:
+        with dask_executor(workers=args.workers, scheduler=args.scheduler) as executor:
+            outcome = run_cohort_dir(specs, out, executor, resume=args.resume, progress=bar.update_with)
+    except KeyboardInterrupt:
+        bar.close()
+        print(f"gaitladder: interrupted; the finished tasks are kept in {out}: run again with --resume to finish",
+              file=sys.stderr)
+        return EXIT_INTERRUPTED
+    bar.close()
+    write_cohort_products(outcome, specs, figures=not args.no_figures)
+    for r in outcome.failed:
+        ui.warn(f"subject {r.subject_id} model {r.model_number} failed: {r.failure}")
+    ui.note(f"{outcome.ran} task(s) run, {outcome.skipped} already done, {len(outcome.failed)} failed; wrote {out} "
+            f"in {outcome.wall_time_s:.1f} s")
+    return EXIT_SOME_FAILED if outcome.failed else EXIT_OK
+
+
+class _Bar:
+    """A tqdm progress bar on stderr (count, rate, time left), silent under --quiet."""
+
+    def __init__(self, total: int, ui: Ui):
+        from tqdm import tqdm
+        self._bar = tqdm(total=total, unit="task", file=sys.stderr, disable=ui.quiet or total == 0,
+                         dynamic_ncols=True, desc="gaitladder: cohort")
+
+    def update_with(self, result, finished: int, total: int) -> None:
+        self._bar.set_postfix_str(f"{result.subject_id} M{result.model_number}"
+                                  f"{'' if result.ok else ' FAILED'}", refresh=False)
+        self._bar.update(1)
+
+    def close(self) -> None:
+        self._bar.close()
+
+
+def _progress_bar(total: int, ui: Ui) -> _Bar:
+    return _Bar(total, ui)
+
+
+def _manifest_arguments(p):
+    p.add_argument("folder", metavar="FOLDER", help="a folder of trial files (gait-table .csv, .c3d)")
+    add_out_argument(p, kind="file", help="the manifest to write (CSV)")
+
+
+@subcommand("cohort-manifest", help="Write a cohort manifest listing a folder's trials, with mass and height read "
+                                    "from each file where it has them.", arguments=_manifest_arguments)
+def run_cohort_manifest(args, ui: Ui) -> int:
+    from gaitladder.storage.files import atomic_write_text, check_output_file
+    from gaitladder.study.manifest import manifest_from_folder
+
+    out = check_output_file(args.out)
+    text = manifest_from_folder(args.folder)
+    atomic_write_text(out, text)
+    rows = list(csv.DictReader(text.splitlines()))
+    blank = sum(1 for r in rows if not (r["mass_kg"] and r["height_m"]))
+    ui.note(f"wrote {out}: {len(rows)} trial(s)" + (f", {blank} without mass or height: fill them in before "
+                                                     "'gaitladder cohort'" if blank else ""))
+    return EXIT_OK
