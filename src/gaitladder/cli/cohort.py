@@ -60,18 +60,20 @@ def run_cohort_command(args, ui: Ui) -> int:
     out = check_output_dir(args.out)
     todo = check_cohort_dir(out, specs, resume=args.resume)
     where = f"scheduler {args.scheduler}" if args.scheduler else "a local cluster"
-    ui.note(f"cohort of {len(specs)} subject(s) x models {', '.join(map(str, models))}: {todo} task(s) to run on "
-            f"{where}, {args.starts} start(s), seed {args.seed}, timing {args.timing}")
-    bar = _progress_bar(todo, ui)
+    bar = None
     try:
         with dask_executor(workers=args.workers, scheduler=args.scheduler) as executor:
+            ui.note(f"cohort of {len(specs)} subject(s) x models {', '.join(map(str, models))}: {todo} task(s) to "
+                    f"run on {where}, {args.starts} start(s), seed {args.seed}, timing {args.timing}")
+            bar = _Bar(todo, ui)
             outcome = run_cohort_dir(specs, out, executor, resume=args.resume, progress=bar.update_with)
     except KeyboardInterrupt:
-        bar.close()
         print(f"gaitladder: interrupted; the finished tasks are kept in {out}: run again with --resume to finish",
               file=sys.stderr)
         return EXIT_INTERRUPTED
-    bar.close()
+    finally:
+        if bar is not None:
+            bar.close()
     write_cohort_products(outcome, specs, figures=not args.no_figures)
     for r in outcome.failed:
         ui.warn(f"subject {r.subject_id} model {r.model_number} failed: {r.failure}")
@@ -95,10 +97,6 @@ class _Bar:
 
     def close(self) -> None:
         self._bar.close()
-
-
-def _progress_bar(total: int, ui: Ui) -> _Bar:
-    return _Bar(total, ui)
 
 
 def _manifest_arguments(p):

@@ -19,7 +19,7 @@ from pathlib import Path
 
 from gaitladder.errors import UserError
 
-CONNECT_TIMEOUT_S = 6.0
+CONNECT_TIMEOUT_S = 5.0
 """How long to try to reach an existing scheduler before giving up, s (the CLI must fail within 10 s)."""
 
 
@@ -83,6 +83,7 @@ def _connect(scheduler: str, timeout_s: float):
     looks_like_address = "://" in scheduler or (":" in scheduler and not Path(scheduler).exists())
     try:
         if looks_like_address:
+            _probe(scheduler, timeout_s)
             return Client(scheduler, timeout=f"{timeout_s}s")
         path = Path(scheduler)
         if not path.is_file():
@@ -95,6 +96,23 @@ def _connect(scheduler: str, timeout_s: float):
         reason = " ".join(str(exc).split()) or type(exc).__name__
         raise UserError(f"cannot reach the Dask scheduler {scheduler} ({reason[:160]}); start it or check the "
                         "address, or leave out --scheduler for a local cluster") from None
+
+
+def _probe(address: str, timeout_s: float) -> None:
+    """Fail at once when nothing listens at a ``tcp://HOST:PORT`` address (Dask itself retries until its timeout)."""
+    import socket
+    from urllib.parse import urlsplit
+    if not address.startswith("tcp://"):
+        return
+    try:
+        parts = urlsplit(address)
+        host, port = parts.hostname, parts.port
+    except ValueError:
+        raise UserError(f"scheduler address {address} is not tcp://HOST:PORT; e.g. tcp://127.0.0.1:8786") from None
+    if not host or not port:
+        raise UserError(f"scheduler address {address} lacks a host or port; e.g. tcp://127.0.0.1:8786")
+    with socket.create_connection((host, port), timeout=timeout_s):
+        pass
 
 
 __all__ = ["dask_executor", "default_workers", "CONNECT_TIMEOUT_S"]

@@ -4,10 +4,16 @@
 argument, so it can run in any process -- a ``concurrent.futures`` pool or a
 Dask worker -- and its result travels back by pickle. Two runs of the same
 spec give the same fits bit for bit (the multi-start is seeded by
-``FitOptions.seed``), except for the wall times.
+``FitOptions.seed``), except for the wall times, in whatever process they run:
+the fit runs with single-threaded BLAS (:func:`single_threaded_blas`),
+because a multi-threaded BLAS sums in an order that depends on its thread
+count -- the last bits of a fit then differ between a Dask worker (which
+starts with one BLAS thread) and a plain process (one per core).
 """
 from __future__ import annotations
 
+import contextlib
+import ctypes
 from dataclasses import dataclass, field, replace
 import time
 from pathlib import Path
@@ -170,6 +176,55 @@ def _c3d_table(path: Path, spec: SubjectSpec) -> GaitTable:
                     "table; write the trial as a gait-table CSV with 'gaitladder trial' and list that")
 
 
+_OPENBLAS_SETTERS = ("scipy_openblas_set_num_threads64_", "scipy_openblas_set_num_threads", "openblas_set_num_threads64_",
+                     "openblas_set_num_threads")
+_OPENBLAS_GETTERS = tuple(name.replace("set_", "get_") for name in _OPENBLAS_SETTERS)
+
+
+@contextlib.contextmanager
+def single_threaded_blas():
+    """Run the body with every loaded BLAS limited to one thread, restoring the previous counts after.
+
+    Uses ``threadpoolctl`` when installed; otherwise sets the thread count of the
+    OpenBLAS libraries loaded in this process (numpy's and scipy's wheels bundle one)
+    through their own ``*_set_num_threads`` entry points.
+    """
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:
+        threadpool_limits = None
+    if threadpool_limits is not None:
+        with threadpool_limits(limits=1, user_api="blas"):
+            yield
+        return
+    restore = []
+    for lib in _loaded_openblas():
+        setter = next((getattr(lib, n) for n in _OPENBLAS_SETTERS if hasattr(lib, n)), None)
+        getter = next((getattr(lib, n) for n in _OPENBLAS_GETTERS if hasattr(lib, n)), None)
+        if setter is not None and getter is not None:
+            restore.append((setter, int(getter())))
+            setter(1)
+    try:
+        yield
+    finally:
+        for setter, n in restore:
+            setter(n)
+
+
+def _loaded_openblas() -> list:
+    """The OpenBLAS shared libraries mapped into this process (Linux: /proc/self/maps; elsewhere none)."""
+    try:
+        with open("/proc/self/maps") as fh:
+            paths = {line.split()[-1] for line in fh if "openblas" in line.lower() and ".so" in line}
+    except OSError:
+        return []
+    libs = []
+    for p in sorted(paths):
+        with contextlib.suppress(OSError):
+            libs.append(ctypes.CDLL(p))
+    return libs
+
+
 def run_subject(spec: SubjectSpec, *, model_number: int | None = None):
     """Fit one model of a subject (``model_number``) -> :class:`SubjectModelResult`, or all -> :class:`SubjectResult`.
 
@@ -181,7 +236,8 @@ def run_subject(spec: SubjectSpec, *, model_number: int | None = None):
                              models=tuple(run_subject(spec, model_number=n) for n in spec.models))
     t0 = time.perf_counter()
     try:
-        main, free = _fit_model(spec, model_number)
+        with single_threaded_blas():
+            main, free = _fit_model(spec, model_number)
         failure = None
     except Exception as exc:  # one subject's failure must not stop the cohort; its reason is kept
         main, free, failure = None, None, one_line_reason(exc)
@@ -208,4 +264,4 @@ def one_line_reason(exc: BaseException) -> str:
 
 
 __all__ = ["SubjectSpec", "SubjectModelResult", "SubjectResult", "run_subject", "load_subject_table",
-           "one_line_reason", "TRIAL_SUFFIXES", "SIDES"]
+           "one_line_reason", "single_threaded_blas", "TRIAL_SUFFIXES", "SIDES"]
