@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+from pathlib import Path
 import sys
 
 from gaitladder.cli.main import (EXIT_OK, Ui, _int_at_least, _model_number, add_out_argument, add_timing_argument,
@@ -66,7 +67,8 @@ def run_cohort_command(args, ui: Ui) -> int:
             ui.note(f"cohort of {len(specs)} subject(s) x models {', '.join(map(str, models))}: {todo} task(s) to "
                     f"run on {where}, {args.starts} start(s), seed {args.seed}, timing {args.timing}")
             bar = _Bar(todo, ui)
-            outcome = run_cohort_dir(specs, out, executor, resume=args.resume, progress=bar.update_with)
+            outcome = run_cohort_dir(specs, out, executor, resume=args.resume, progress=bar.update_with,
+                                     about={"manifest": str(Path(args.manifest).resolve()), "engine": where})
     except KeyboardInterrupt:
         print(f"gaitladder: interrupted; the finished tasks are kept in {out}: run again with --resume to finish",
               file=sys.stderr)

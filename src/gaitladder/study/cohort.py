@@ -141,7 +141,8 @@ def settings_of(specs) -> dict:
 
 
 def run_cohort_dir(specs, out_dir, executor, *, resume: bool = False,
-                   progress: Callable[[SubjectModelResult, int, int], None] | None = None) -> CohortOutcome:
+                   progress: Callable[[SubjectModelResult, int, int], None] | None = None,
+                   about: dict | None = None) -> CohortOutcome:
     """Run a cohort into ``out_dir`` (see the module docstring); the products are written by the caller.
 
     Parameters
@@ -156,6 +157,8 @@ def run_cohort_dir(specs, out_dir, executor, *, resume: bool = False,
         directory holding a cohort run is refused.
     progress : callable, optional
         ``progress(result, finished, to_run)`` after each task is written.
+    about : dict, optional
+        Recorded in ``cohort.json`` as is (e.g. the manifest's path, the engine).
 
     Raises
     ------
@@ -166,6 +169,7 @@ def run_cohort_dir(specs, out_dir, executor, *, resume: bool = False,
     out = Path(out_dir)
     specs = tuple(specs)
     state = _start_state(out, specs, resume)
+    state.update(about or {})
     done = done_tasks(out, specs) if resume else set()
     (out / "subjects").mkdir(parents=True, exist_ok=True)
     fresh = []
@@ -180,6 +184,7 @@ def run_cohort_dir(specs, out_dir, executor, *, resume: bool = False,
             with atomic_path(d / RESULT_FILE) as tmp, open(tmp, "wb") as fh:
                 pickle.dump(res, fh, protocol=pickle.HIGHEST_PROTOCOL)
         state["tasks"][key] = {"status": "done" if res.ok else "failed", "failure": res.failure,
+                               "converged": res.fit.success if res.ok else None,
                                "task_wall_time_s": res.wall_time_s,
                                "fit_wall_time_s": res.fit.wall_time_s if res.ok else None,
                                "write_time_s": time.perf_counter() - tw, "finished_unix_s": time.time()}

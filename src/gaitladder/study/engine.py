@@ -33,7 +33,7 @@ def default_workers() -> int:
 
 @contextlib.contextmanager
 def dask_executor(*, workers: int | None = None, scheduler: str | None = None,
-                  connect_timeout_s: float = CONNECT_TIMEOUT_S):
+                  connect_timeout_s: float = CONNECT_TIMEOUT_S, threads_per_worker: int = 1):
     """Yield a ``concurrent.futures``-style executor on Dask; close what it opened on exit (also on Ctrl-C).
 
     Parameters
@@ -44,6 +44,9 @@ def dask_executor(*, workers: int | None = None, scheduler: str | None = None,
         ``tcp://HOST:PORT`` (or any Dask address) or the path of a scheduler file of a
         running cluster, instead of a new LocalCluster.
     connect_timeout_s : float
+    threads_per_worker : int
+        Threads of each local worker; 1 (see the module docstring). Other values
+        exist for ``benchmarks/cohort.py`` to measure why.
 
     Raises
     ------
@@ -60,7 +63,7 @@ def dask_executor(*, workers: int | None = None, scheduler: str | None = None,
         n = default_workers() if workers is None else int(workers)
         if n < 1:
             raise UserError(f"worker count must be >= 1, got {n}; e.g. --workers 2")
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+        cluster = LocalCluster(n_workers=n, threads_per_worker=threads_per_worker, processes=True, dashboard_address=None,
                                silence_logs=logging.ERROR)
         client = Client(cluster)
     else:

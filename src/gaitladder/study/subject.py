@@ -21,7 +21,7 @@ from pathlib import Path
 from gaitladder.errors import UserError
 from gaitladder.fitting.collocation import FitOptions, FitResult, fit
 from gaitladder.model.description import MODEL_NUMBERS, build_model
-from gaitladder.reference.gait_table import TIMINGS, GaitTable, load_gait_table, model_reference
+from gaitladder.reference.gait_table import TIMINGS, GaitTable, load_gait_table, model_reference, parse_gait_table
 
 TRIAL_SUFFIXES = (".csv", ".c3d")
 """Trial files a subject can name: a gait-table CSV, or a C3D when :mod:`gaitladder.reference.trial` is installed."""
@@ -157,23 +157,23 @@ def load_subject_table(spec: SubjectSpec) -> GaitTable:
 
 
 def _c3d_table(path: Path, spec: SubjectSpec) -> GaitTable:
-    """A C3D trial as a gait table via :mod:`gaitladder.reference.trial` (the hook for the lab-trial reader)."""
+    """A C3D trial as a gait table via :mod:`gaitladder.reference.trial` (the hook for the lab-trial reader).
+
+    The reader turns the recording into one stride in the gait-trial format
+    (``build_trial(read_c3d_recording(path), side=, stride=, mass_kg=, height_m=)``),
+    whose CSV text is a gait table.
+    """
     try:
-        from gaitladder.reference import trial as trial_reader
+        from gaitladder.reference.trial.build import build_trial
+        from gaitladder.reference.trial.c3d import read_c3d_recording
     except ImportError:
         raise UserError(f"subject {spec.subject_id!r}: reading {path} needs the C3D trial reader, which this "
                         "installation lacks; convert it with 'gaitladder markers' to a gait-table CSV") from None
-    build = getattr(trial_reader, "build_trial", None) or getattr(trial_reader, "load_trial")
-    kwargs = {"side": spec.side, "stride": spec.stride, "mass_kg": spec.mass_kg, "height_m": spec.height_m}
-    built = build(path, **{k: v for k, v in kwargs.items() if v is not None})
-    for table in (built, getattr(built, "table", None), getattr(built, "gait_table", None)):
-        if isinstance(table, GaitTable):
-            return table
-    to_table = getattr(built, "to_gait_table", None)
-    if callable(to_table):
-        return to_table()
-    raise UserError(f"subject {spec.subject_id!r}: the trial reader gave a {type(built).__name__}, not a gait "
-                    "table; write the trial as a gait-table CSV with 'gaitladder trial' and list that")
+    built = build_trial(read_c3d_recording(path), side=spec.side or "right", stride=spec.stride or 1,
+                        mass_kg=spec.mass_kg, height_m=spec.height_m)
+    trial = built[0] if isinstance(built, tuple) else built  # (GaitTrial, TrialReport)
+    return parse_gait_table(trial.to_csv_text().splitlines(), source=str(path.resolve()),
+                            stride_time_s=trial.stride_time_s)
 
 
 _OPENBLAS_SETTERS = ("scipy_openblas_set_num_threads64_", "scipy_openblas_set_num_threads", "openblas_set_num_threads64_",

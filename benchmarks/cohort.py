@@ -1,0 +1,118 @@
+"""Cohort throughput on Dask: 8 synthetic subjects x Models 1-5 on 1 and 2 single-threaded worker processes.
+
+Usage: python benchmarks/cohort.py [--runs 2] [--starts 2] [--subjects 8] [--threads]
+
+Prints, per worker count, the median wall time over the runs (the cluster's
+start-up excluded, printed separately), the speed-up of 2 workers over 1
+(target >= 1.7x on 2 cores), the per-task overhead -- scheduling, transfer
+and writing, as % of the fit time (target <= 5 %) -- and the memory of each
+worker. ``--threads`` also runs one worker process with 2 threads, the
+alternative the engine rejects.
+
+Overhead: with one worker the tasks run back to back, so
+``wall - sum(task times)`` is what the engine adds (submitting, pickling the
+spec and the result, the client writing the fit directory and cohort.json);
+the write time is also measured directly. With two workers the same sum is
+taken over ``2 * wall`` and includes the idle tail at the end.
+"""
+import argparse
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).parent))
+from _machine import machine_lines  # noqa: E402
+
+from gaitladder.fitting.collocation import FitOptions  # noqa: E402
+from gaitladder.study.cohort import run_cohort_dir  # noqa: E402
+from gaitladder.study.engine import dask_executor  # noqa: E402
+from gaitladder.study.manifest import read_manifest  # noqa: E402
+
+WINTER = (Path(__file__).resolve().parents[1] / "src" / "gaitladder" / "data" /
+          "winter1991_natural_cadence.csv").read_text()
+
+
+def make_cohort(folder: Path, n: int) -> Path:
+    """``n`` subjects spread over 55-95 kg and 1.55-1.95 m, as gait-table CSVs and a manifest."""
+    rows = ["subject_id,trial"]
+    for i in range(n):
+        f = i / max(n - 1, 1)
+        mass, height = 55.0 + 40.0 * f, 1.55 + 0.40 * f
+        (folder / f"s{i + 1:02d}.csv").write_text(f"# mass_kg = {mass:.1f}\n# height_m = {height:.3f}\n" + WINTER)
+        rows.append(f"s{i + 1:02d},s{i + 1:02d}.csv")
+    (folder / "manifest.csv").write_text("\n".join(rows) + "\n")
+    return folder / "manifest.csv"
+
+
+def rss_mb():
+    import psutil
+    return psutil.Process().memory_info().rss / 1e6
+
+
+def one_run(specs, workers: int, threads: int) -> dict:
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        with dask_executor(workers=workers, threads_per_worker=threads) as ex:
+            ex.client.wait_for_workers(workers)
+            start = time.perf_counter() - t0
+            outcome = run_cohort_dir(specs, Path(tmp) / "out", ex)
+            mem = sorted(ex.client.run(rss_mb).values())
+        results = [m for s in outcome.subjects for m in s.models]
+        import json
+        state = json.loads((Path(tmp) / "out" / "cohort.json").read_text())
+    task = sum(r.wall_time_s for r in results)
+    fit_s = sum(r.fit.wall_time_s + (r.unregularised.wall_time_s if r.unregularised else 0.0)
+                for r in results if r.ok)
+    write = sum(t["write_time_s"] for t in state["tasks"].values())
+    return {"start_s": start, "wall_s": outcome.wall_time_s, "task_s": task, "fit_s": fit_s, "write_s": write,
+            "failed": len(outcome.failed), "mem_mb": mem, "n": len(results)}
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--runs", type=int, default=2)
+    ap.add_argument("--starts", type=int, default=2)
+    ap.add_argument("--subjects", type=int, default=8)
+    ap.add_argument("--threads", action="store_true", help="also 1 worker x 2 threads")
+    args = ap.parse_args()
+    for line in machine_lines():
+        print(line)
+    with tempfile.TemporaryDirectory() as tmp:
+        manifest = make_cohort(Path(tmp), args.subjects)
+        specs = read_manifest(manifest, options=FitOptions(seed=0, starts=args.starts), models=(1, 2, 3, 4, 5),
+                              timing="paper")
+        configs = [(1, 1), (2, 1)] + ([(1, 2)] if args.threads else [])
+        runs = {c: [] for c in configs}
+        for i in range(args.runs):
+            for c in configs:
+                r = one_run(specs, *c)
+                runs[c].append(r)
+                print(f"run {i + 1}, {c[0]} worker(s) x {c[1]} thread(s): wall {r['wall_s']:.1f} s (cluster start "
+                      f"{r['start_s']:.1f} s), {r['n']} tasks, task time {r['task_s']:.1f} s, fit time "
+                      f"{r['fit_s']:.1f} s, writing {r['write_s']:.2f} s, failed {r['failed']}, worker RSS "
+                      + ", ".join(f"{m:.0f}" for m in r["mem_mb"]) + " MB", flush=True)
+    med = {c: {k: statistics.median(r[k] for r in rs) for k in ("wall_s", "task_s", "fit_s", "write_s")}
+           for c, rs in runs.items()}
+    one, two = med[(1, 1)], med[(2, 1)]
+    print(f"\n{args.subjects} subjects x Models 1-5, {args.starts} starts, median of {args.runs} run(s):")
+    print(f"  1 worker: {one['wall_s']:.1f} s; 2 workers: {two['wall_s']:.1f} s; speed-up "
+          f"{one['wall_s'] / two['wall_s']:.2f}x (target >= 1.7x on 2 cores)")
+    over1 = (one["wall_s"] - one["task_s"]) / one["fit_s"] * 100
+    over2 = (2 * two["wall_s"] - two["task_s"]) / two["fit_s"] * 100
+    print(f"  per-task overhead (scheduling, transfer, writing) with 1 worker: {over1:.1f} % of the fit time "
+          f"(target <= 5 %); writing alone {one['write_s'] / one['fit_s'] * 100:.1f} %; in-task, outside the fit "
+          f"(reading the trial, building the model and reference): "
+          f"{(one['task_s'] - one['fit_s']) / one['fit_s'] * 100:.1f} %")
+    print(f"  2 workers: idle + overhead {over2:.1f} % of the fit time (includes the tail where one worker waits)")
+    mems = [m for r in runs[(2, 1)] for m in r["mem_mb"]]
+    print(f"  memory per worker (RSS after the run): {min(mems):.0f}-{max(mems):.0f} MB")
+    if (1, 2) in med:
+        print(f"  1 worker x 2 threads: {med[(1, 2)]['wall_s']:.1f} s "
+              f"({one['wall_s'] / med[(1, 2)]['wall_s']:.2f}x over 1 thread, vs {one['wall_s'] / two['wall_s']:.2f}x "
+              f"for 2 processes)")
+
+
+if __name__ == "__main__":
+    main()
