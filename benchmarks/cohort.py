@@ -16,6 +16,7 @@ the write time is also measured directly. With two workers the same sum is
 taken over ``2 * wall`` and includes the idle tail at the end.
 """
 import argparse
+import os
 import statistics
 import sys
 import tempfile
@@ -63,10 +64,12 @@ def one_run(specs, workers: int, threads: int) -> dict:
         import json
         state = json.loads((Path(tmp) / "out" / "cohort.json").read_text())
     task = sum(r.wall_time_s for r in results)
+    cpu = sum(r.cpu_time_s for r in results)
     fit_s = sum(r.fit.wall_time_s + (r.unregularised.wall_time_s if r.unregularised else 0.0)
                 for r in results if r.ok)
     write = sum(t["write_time_s"] for t in state["tasks"].values())
-    return {"start_s": start, "wall_s": outcome.wall_time_s, "task_s": task, "fit_s": fit_s, "write_s": write,
+    return {"start_s": start, "wall_s": outcome.wall_time_s, "task_s": task, "cpu_s": cpu, "fit_s": fit_s,
+            "write_s": write, "load": os.getloadavg()[0],
             "failed": len(outcome.failed), "mem_mb": mem, "n": len(results)}
 
 
@@ -91,9 +94,10 @@ def main():
                 runs[c].append(r)
                 print(f"run {i + 1}, {c[0]} worker(s) x {c[1]} thread(s): wall {r['wall_s']:.1f} s (cluster start "
                       f"{r['start_s']:.1f} s), {r['n']} tasks, task time {r['task_s']:.1f} s, fit time "
-                      f"{r['fit_s']:.1f} s, writing {r['write_s']:.2f} s, failed {r['failed']}, worker RSS "
+                      f"{r['fit_s']:.1f} s, task CPU {r['cpu_s']:.1f} s, writing {r['write_s']:.2f} s, failed "
+                      f"{r['failed']}, load {r['load']:.1f}, worker RSS "
                       + ", ".join(f"{m:.0f}" for m in r["mem_mb"]) + " MB", flush=True)
-    med = {c: {k: statistics.median(r[k] for r in rs) for k in ("wall_s", "task_s", "fit_s", "write_s")}
+    med = {c: {k: statistics.median(r[k] for r in rs) for k in ("wall_s", "task_s", "cpu_s", "fit_s", "write_s")}
            for c, rs in runs.items()}
     one, two = med[(1, 1)], med[(2, 1)]
     print(f"\n{args.subjects} subjects x Models 1-5, {args.starts} starts, median of {args.runs} run(s):")
@@ -106,11 +110,17 @@ def main():
           f"(reading the trial, building the model and reference): "
           f"{(one['task_s'] - one['fit_s']) / one['fit_s'] * 100:.1f} %")
     print(f"  2 workers: idle + overhead {over2:.1f} % of the fit time (includes the tail where one worker waits)")
+    print(f"  CPU time / wall time inside the tasks: 1 worker {one['cpu_s'] / one['task_s']:.2f}, 2 workers "
+          f"{two['cpu_s'] / two['task_s']:.2f} (below 1: the cores are shared with other processes, so the "
+          f"speed-up above understates the engine)")
+    print(f"  speed-up in CPU-bound terms (1-worker task CPU time / 2-worker wall): "
+          f"{one['cpu_s'] / two['wall_s']:.2f}x")
     mems = [m for r in runs[(2, 1)] for m in r["mem_mb"]]
     print(f"  memory per worker (RSS after the run): {min(mems):.0f}-{max(mems):.0f} MB")
     if (1, 2) in med:
-        print(f"  1 worker x 2 threads: {med[(1, 2)]['wall_s']:.1f} s "
-              f"({one['wall_s'] / med[(1, 2)]['wall_s']:.2f}x over 1 thread, vs {one['wall_s'] / two['wall_s']:.2f}x "
+        th = med[(1, 2)]
+        print(f"  1 worker x 2 threads: {th['wall_s']:.1f} s, task CPU / task wall {th['cpu_s'] / th['task_s']:.2f} "
+              f"({one['wall_s'] / th['wall_s']:.2f}x over 1 thread, vs {one['wall_s'] / two['wall_s']:.2f}x "
               f"for 2 processes)")
 
 

@@ -185,7 +185,7 @@ def run_cohort_dir(specs, out_dir, executor, *, resume: bool = False,
                 pickle.dump(res, fh, protocol=pickle.HIGHEST_PROTOCOL)
         state["tasks"][key] = {"status": "done" if res.ok else "failed", "failure": res.failure,
                                "converged": res.fit.success if res.ok else None,
-                               "task_wall_time_s": res.wall_time_s,
+                               "task_wall_time_s": res.wall_time_s, "task_cpu_time_s": res.cpu_time_s,
                                "fit_wall_time_s": res.fit.wall_time_s if res.ok else None,
                                "write_time_s": time.perf_counter() - tw, "finished_unix_s": time.time()}
         atomic_write_text(out / STATE_FILE, json.dumps(_jsonable(state), indent=2, allow_nan=False) + "\n")

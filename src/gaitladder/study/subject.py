@@ -107,6 +107,8 @@ class SubjectModelResult:
         One line saying why the task failed (None on success).
     wall_time_s : float
         Time of the whole task in its worker, s.
+    cpu_time_s : float
+        CPU time of the worker process over the task (all its threads), s.
     """
 
     subject_id: str
@@ -115,6 +117,7 @@ class SubjectModelResult:
     unregularised: FitResult | None
     failure: str | None
     wall_time_s: float
+    cpu_time_s: float
 
     @property
     def ok(self) -> bool:
@@ -234,7 +237,7 @@ def run_subject(spec: SubjectSpec, *, model_number: int | None = None):
     if model_number is None:
         return SubjectResult(subject_id=spec.subject_id,
                              models=tuple(run_subject(spec, model_number=n) for n in spec.models))
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     try:
         with single_threaded_blas():
             main, free = _fit_model(spec, model_number)
@@ -242,7 +245,8 @@ def run_subject(spec: SubjectSpec, *, model_number: int | None = None):
     except Exception as exc:  # one subject's failure must not stop the cohort; its reason is kept
         main, free, failure = None, None, one_line_reason(exc)
     return SubjectModelResult(subject_id=spec.subject_id, model_number=model_number, fit=main,
-                              unregularised=free, failure=failure, wall_time_s=time.perf_counter() - t0)
+                              unregularised=free, failure=failure, wall_time_s=time.perf_counter() - t0,
+                              cpu_time_s=time.process_time() - c0)
 
 
 def _fit_model(spec: SubjectSpec, n: int) -> tuple[FitResult, FitResult | None]:
