@@ -73,6 +73,38 @@ def one_run(specs, workers: int, threads: int) -> dict:
             "failed": len(outcome.failed), "mem_mb": mem, "n": len(results)}
 
 
+THREAD_PROBE = """
+import sys, time, threading, casadi as ca, numpy as np
+N, shared = 3000, sys.argv[1] == "shared"
+def make():
+    x = ca.MX.sym("x", N)
+    f = ca.sumsqr(1 - x[:-1]) + 100 * ca.sumsqr(x[1:] - x[:-1] ** 2)
+    return ca.nlpsol("s", "ipopt", {"x": x, "f": f},
+                     {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.tol": 1e-12})
+S = [make()] * 2 if shared else [make(), make()]
+solve = lambda i: S[i](x0=np.full(N, -1.0))
+solve(0); solve(1)
+def timed(fn):
+    w, c = time.perf_counter(), time.process_time(); fn(); return time.perf_counter() - w, time.process_time() - c
+def both():
+    ts = [threading.Thread(target=solve, args=(i,)) for i in range(2)]
+    [t.start() for t in ts]; [t.join() for t in ts]
+ws, cs = timed(lambda: (solve(0), solve(1)))
+wt, ct = timed(both)
+print(f"serial {ws:.2f} s wall, CPU/wall {cs / ws:.2f}; 2 threads {wt:.2f} s wall, CPU/wall {ct / wt:.2f}")
+"""
+
+
+def thread_probe():
+    """Two IPOPT solves (3000-variable Rosenbrock) from two threads of one process, each in a fresh interpreter."""
+    import subprocess
+    for mode, what in (("own", "each thread its own solver"), ("shared", "both threads one solver object")):
+        p = subprocess.run([sys.executable, "-c", THREAD_PROBE, mode], capture_output=True, text=True,
+                           env=dict(os.environ, OMP_NUM_THREADS="1"), timeout=600)
+        said = p.stdout.strip() if p.returncode == 0 else f"crashed (exit code {p.returncode})"
+        print(f"  threads, {what}: {said}")
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--runs", type=int, default=2)
@@ -117,6 +149,8 @@ def main():
           f"{one['cpu_s'] / two['wall_s']:.2f}x")
     mems = [m for r in runs[(2, 1)] for m in r["mem_mb"]]
     print(f"  memory per worker (RSS after the run): {min(mems):.0f}-{max(mems):.0f} MB")
+    if args.threads:
+        thread_probe()
     if (1, 2) in med:
         th = med[(1, 2)]
         print(f"  1 worker x 2 threads: {th['wall_s']:.1f} s, task CPU / task wall {th['cpu_s'] / th['task_s']:.2f} "
