@@ -70,6 +70,9 @@ def run_cohort_command(args, ui: Ui) -> int:
             outcome = run_cohort_dir(specs, out, executor, resume=args.resume, progress=bar.update_with,
                                      about={"manifest": str(Path(args.manifest).resolve()), "engine": where})
     except KeyboardInterrupt:
+        if bar is not None:
+            bar.close()
+            bar = None
         print(f"gaitladder: interrupted; the finished tasks are kept in {out}: run again with --resume to finish",
               file=sys.stderr)
         return EXIT_INTERRUPTED
