@@ -145,8 +145,8 @@ def main():
     print(f"  CPU time / wall time inside the tasks: 1 worker {one['cpu_s'] / one['task_s']:.2f}, 2 workers "
           f"{two['cpu_s'] / two['task_s']:.2f} (below 1: the cores are shared with other processes, so the "
           f"speed-up above understates the engine)")
-    print(f"  speed-up in CPU-bound terms (1-worker task CPU time / 2-worker wall): "
-          f"{one['cpu_s'] / two['wall_s']:.2f}x")
+    print(f"  task CPU time summed over the cohort: 1 worker {one['cpu_s']:.1f} s, 2 workers {two['cpu_s']:.1f} s "
+          f"(each worker derives each model structure once)")
     mems = [m for r in runs[(2, 1)] for m in r["mem_mb"]]
     print(f"  memory per worker (RSS after the run): {min(mems):.0f}-{max(mems):.0f} MB")
     if args.threads:

@@ -144,7 +144,7 @@ def test_process_pool_gives_the_serial_fits_bit_for_bit(specs, serial):
 def test_cluster_run_equals_serial_and_lists_the_broken_subject(cluster_run, serial):
     code, _, stderr, out = cluster_run
     assert code == 3, stderr
-    assert "Traceback" not in stderr
+    assert "Traceback" not in stderr and "Warning" not in stderr  # e.g. Dask's "port 8787 in use"
     with open(out / "failures.csv") as fh:
         rows = list(csv.DictReader(fh))
     assert [(r["subject_id"], r["models"]) for r in rows] == [("broken", "1 2")]

@@ -171,6 +171,8 @@ def run_cohort_dir(specs, out_dir, executor, *, resume: bool = False,
     state = _start_state(out, specs, resume)
     state.update(about or {})
     done = done_tasks(out, specs) if resume else set()
+    if not out.parent.is_dir():
+        raise UserError(f"directory {out.parent} does not exist; create it or choose another --out")
     (out / "subjects").mkdir(parents=True, exist_ok=True)
     fresh = []
 

@@ -63,8 +63,9 @@ def dask_executor(*, workers: int | None = None, scheduler: str | None = None,
         n = default_workers() if workers is None else int(workers)
         if n < 1:
             raise UserError(f"worker count must be >= 1, got {n}; e.g. --workers 2")
-        cluster = LocalCluster(n_workers=n, threads_per_worker=threads_per_worker, processes=True, dashboard_address=None,
-                               silence_logs=logging.ERROR)
+        # ":0": the scheduler's HTTP server on a free port (with None it still takes 8787 and warns when busy).
+        cluster = LocalCluster(n_workers=n, threads_per_worker=threads_per_worker, processes=True,
+                               dashboard_address=":0", silence_logs=logging.ERROR)
         client = Client(cluster)
     else:
         client = _connect(scheduler, connect_timeout_s)
