@@ -189,9 +189,13 @@ def single_threaded_blas():
     """Run the body with every loaded BLAS limited to one thread, restoring the previous counts after.
 
     Uses ``threadpoolctl`` when installed; otherwise sets the thread count of the
-    OpenBLAS libraries loaded in this process (numpy's and scipy's wheels bundle one)
-    through their own ``*_set_num_threads`` entry points.
+    OpenBLAS libraries loaded in this process (numpy's and scipy's wheels bundle one,
+    CasADi's IPOPT/MUMPS another) through their own ``*_set_num_threads`` entry points.
+    Either way only loaded libraries are reached, so the ones a fit uses are
+    loaded first: otherwise the first fit of a process would load CasADi's BLAS
+    with its default thread count, and the fits after it would not.
     """
+    _load_blas_users()
     try:
         from threadpoolctl import threadpool_limits
     except ImportError:
@@ -212,6 +216,25 @@ def single_threaded_blas():
     finally:
         for setter, n in restore:
             setter(n)
+
+
+_BLAS_USERS_LOADED = []
+
+
+def _load_blas_users() -> None:
+    """Load every library a fit calls BLAS through: numpy, scipy.linalg and CasADi's IPOPT plugin (with MUMPS).
+
+    A throw-away one-variable IPOPT problem loads the plugin (``casadi.load_nlpsol``
+    would warn when it is loaded already); once per process.
+    """
+    if _BLAS_USERS_LOADED:
+        return
+    import casadi
+    import scipy.linalg  # noqa: F401
+    x = casadi.SX.sym("x")
+    casadi.nlpsol("gaitladder_blas_probe", "ipopt", {"x": x, "f": x * x},
+                  {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes"})
+    _BLAS_USERS_LOADED.append(True)
 
 
 def _loaded_openblas() -> list:
@@ -238,6 +261,7 @@ def run_subject(spec: SubjectSpec, *, model_number: int | None = None):
         return SubjectResult(subject_id=spec.subject_id,
                              models=tuple(run_subject(spec, model_number=n) for n in spec.models))
     t0, c0 = time.perf_counter(), time.process_time()
+    _reset_numeric_caches()
     try:
         with single_threaded_blas():
             main, free = _fit_model(spec, model_number)
@@ -247,6 +271,27 @@ def run_subject(spec: SubjectSpec, *, model_number: int | None = None):
     return SubjectModelResult(subject_id=spec.subject_id, model_number=model_number, fit=main,
                               unregularised=free, failure=failure, wall_time_s=time.perf_counter() - t0,
                               cpu_time_s=time.process_time() - c0)
+
+
+_NUMERIC_CACHES = (("gaitladder.simulation.simulator", "_spline_map"),
+                   ("gaitladder.dynamics.actuation", "_coefficient_map"))
+"""Process-wide caches of small numeric matrices that a fit multiplies with (module, function)."""
+
+
+def _reset_numeric_caches() -> None:
+    """Empty :data:`_NUMERIC_CACHES` so every task starts as in a fresh process.
+
+    Their cached arrays hold the same numbers whoever filled them, but where in
+    memory they sit depends on what the process did before (e.g. another
+    model's fit), and BLAS sums a product in an order that depends on the
+    alignment: a fit after another model's fit differed from the same fit in
+    a fresh process by 1e-14. Recomputing them costs microseconds.
+    """
+    import importlib
+    for module, name in _NUMERIC_CACHES:
+        fn = getattr(importlib.import_module(module), name, None)
+        if hasattr(fn, "cache_clear"):
+            fn.cache_clear()
 
 
 def _fit_model(spec: SubjectSpec, n: int) -> tuple[FitResult, FitResult | None]:
