@@ -7,7 +7,10 @@ start-up excluded, printed separately), the speed-up of 2 workers over 1
 (target >= 1.7x on 2 cores), the per-task overhead -- scheduling, transfer
 and writing, as % of the fit time (target <= 5 %) -- and the memory of each
 worker. ``--threads`` also runs one worker process with 2 threads, the
-alternative the engine rejects.
+alternative the engine rejects (for safety and reproducibility, see
+``gaitladder.study.engine``), and a probe of two IPOPT solves from two threads.
+With threads, a task's CPU time counts the whole process, so only the wall time
+of that row compares.
 
 Overhead: with one worker the tasks run back to back, so
 ``wall - sum(task times)`` is what the engine adds (submitting, pickling the

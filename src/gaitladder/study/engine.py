@@ -4,11 +4,16 @@ Both are handed to :func:`gaitladder.study.cohort.run_cohort` as a
 ``concurrent.futures``-style executor (``Client.get_executor``), so the
 cohort code never depends on Dask.
 
-One thread per worker process: a fit spends its time in IPOPT, MUMPS and
-CasADi's compiled functions, which keep the GIL for long stretches, and
-CasADi function objects are not safe to call from two threads at once; so
-threads would only serialise (or crash) where processes run in parallel.
-``benchmarks/cohort.py`` measures it.
+One thread per worker process, for safety and reproducibility rather than
+speed: CasADi objects are not safe to share between threads (two threads
+calling one IPOPT solver object crash the process: ``benchmarks/cohort.py
+--threads``), the per-process caches of derived equations and compiled code
+are unguarded dictionaries, and :func:`gaitladder.study.subject.run_subject`
+makes a fit bit-for-bit reproducible with process-wide settings (one BLAS
+thread, fresh numeric caches) that a second thread would change under it.
+Speed does not decide it: on the shared 2-core machine one process with two
+threads took 72 s and two processes 88 s for 8 subjects x Models 1-5, at
+background loads (3.6 and 4.0) that differ by more than that gap.
 """
 from __future__ import annotations
 
