@@ -141,6 +141,19 @@ def test_process_pool_gives_the_serial_fits_bit_for_bit(specs, serial):
                 assert (a.unregularised is None) == (b.unregularised is None)
 
 
+def test_a_fit_does_not_depend_on_what_ran_before_it_in_the_process(specs):
+    """A task in a fresh process and the same task after other fits in this one (process-wide caches filled) agree."""
+    from gaitladder.fitting.collocation import fit
+    from gaitladder.model.description import build_model
+    from gaitladder.reference.gait_table import model_reference
+    spec = next(s for s in specs if s.subject_id == "s03")
+    with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
+        fresh = pool.submit(run_subject, spec, model_number=1).result()
+    other = build_model(3, mass_kg=80.0, height_m=1.8)
+    fit(other, model_reference(other), options=FitOptions(starts=1))
+    assert same_fit(run_subject(spec, model_number=1).fit, fresh.fit)
+
+
 def test_cluster_run_equals_serial_and_lists_the_broken_subject(cluster_run, serial):
     code, _, stderr, out = cluster_run
     assert code == 3, stderr
