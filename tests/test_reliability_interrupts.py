@@ -34,7 +34,7 @@ RUNNER = textwrap.dedent('''
         print("STAGE-REACHED", file=sys.stderr, flush=True)
 
     if patch == "ipopt":  # an IPOPT solve that would run for minutes
-        import gaitladder.fitting.collocation as c
+        import gaitladder.fitting.transcription as c
         real = c.ipopt_solver
         def slow_solver(nlp, *, tol, max_iter, name="solver", **extra):
             # Tolerances no solve can meet, and no early exit: IPOPT iterates until stopped.

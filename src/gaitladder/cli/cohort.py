@@ -47,7 +47,8 @@ def _cohort_arguments(p):
 
 
 @subcommand("cohort", help="Fit the models to every subject of a manifest on a Dask cluster; write per-subject fits "
-                           "and the cohort's Table 1, findings and mechanisms.", arguments=_cohort_arguments)
+                           "and the cohort's Table 1, findings and mechanisms.", arguments=_cohort_arguments,
+            interrupts="raise")
 def run_cohort_command(args, ui: Ui) -> int:
     from gaitladder.fitting.collocation import FitOptions
     from gaitladder.storage.files import check_output_dir
