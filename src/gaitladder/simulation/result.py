@@ -3,7 +3,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 import math
-import weakref
 
 import casadi as ca
 import numpy as np
@@ -185,21 +184,11 @@ def _heel_heights(piece: Piece, model) -> np.ndarray:
     return np.asarray(fn.map(piece.t_s.size)(piece.states[:, :piece.eq.n].T)).ravel()
 
 
-_HEEL_FNS: dict = {}
-
-
 def _heel_fn(eq) -> ca.Function:
-    """``q -> heel y`` (m) for ``eq``, kept as long as ``eq`` lives."""
-    hit = _HEEL_FNS.get(id(eq))
-    if hit is not None and hit[0]() is eq:
-        return hit[1]
+    """``q -> heel y`` (m) for ``eq`` (built per call: only the solve_ivp reference path needs it)."""
     q = ca.SX.sym("q", eq.n)
     fc = eq.model.foot_contact
-    fn = ca.Function("heel_y", [q], [world_point(eq, q, fc.segment, fc.heel_m)[1]])
-    for k in [k for k, (ref, _) in _HEEL_FNS.items() if ref() is None]:
-        del _HEEL_FNS[k]
-    _HEEL_FNS[id(eq)] = (weakref.ref(eq), fn)
-    return fn
+    return ca.Function("heel_y", [q], [world_point(eq, q, fc.segment, fc.heel_m)[1]])
 
 
 def assemble(model, run: Run, moments, rtol, atol, method) -> SimulationResult:
