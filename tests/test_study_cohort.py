@@ -308,15 +308,26 @@ def test_subject_spec_lists_what_is_missing():
         SubjectSpec(subject_id="x", trial="x.csv", mass_kg=None, height_m=None, options=OPTIONS)
 
 
-def test_c3d_trial_needs_the_trial_reader(tmp_path):
-    import importlib.util
-    if importlib.util.find_spec("gaitladder.reference.trial") is not None:
-        pytest.skip("the trial reader is installed: .c3d trials are read by it")
+TRIALS = Path(os.environ.get("GAITLADDER_TRIALS") or Path(__file__).resolve().parents[2] / "shared" / "data" / "trials")
+
+
+@pytest.mark.skipif(not (TRIALS / "schreiber_moissenet_2014001_C1_01.c3d").is_file(),
+                    reason="../shared/data/trials absent")
+def test_c3d_trial_is_fitted_through_the_trial_reader():
+    """A real C3D trial goes through the trial reader into Model 1's fit; a broken C3D fails only its subject."""
+    good = SubjectSpec(subject_id="sm", trial=str(TRIALS / "schreiber_moissenet_2014001_C1_01.c3d"), mass_kg=67.0,
+                       height_m=1.655, options=OPTIONS, models=(1,))
+    res = run_subject(good, model_number=1)
+    assert res.ok, res.failure
+    assert res.fit.model.mass_kg == 67.0
+
+
+def test_broken_c3d_fails_only_its_subject(tmp_path):
     path = tmp_path / "t.c3d"
-    path.write_bytes(b"")
+    path.write_bytes(b"not a c3d file")
     res = run_subject(SubjectSpec(subject_id="x", trial=str(path), mass_kg=70.0, height_m=1.7, options=OPTIONS,
                                   models=(1,)), model_number=1)
-    assert not res.ok and "C3D trial reader" in res.failure
+    assert not res.ok and res.failure and "\n" not in res.failure
 
 
 # --------------------------------------------------------------------------- cohort-manifest

@@ -160,18 +160,15 @@ def load_subject_table(spec: SubjectSpec) -> GaitTable:
 
 
 def _c3d_table(path: Path, spec: SubjectSpec) -> GaitTable:
-    """A C3D trial as a gait table via :mod:`gaitladder.reference.trial` (the hook for the lab-trial reader).
+    """A C3D trial as a gait table via :mod:`gaitladder.reference.trial` (read by the lab-trial reader).
 
     The reader turns the recording into one stride in the gait-trial format
     (``build_trial(read_c3d_recording(path), side=, stride=, mass_kg=, height_m=)``),
     whose CSV text is a gait table.
     """
-    try:
-        from gaitladder.reference.trial.build import build_trial
-        from gaitladder.reference.trial.c3d import read_c3d_recording
-    except ImportError:
-        raise UserError(f"subject {spec.subject_id!r}: reading {path} needs the C3D trial reader, which this "
-                        "installation lacks; convert it with 'gaitladder markers' to a gait-table CSV") from None
+    from gaitladder.reference.trial.build import build_trial
+    from gaitladder.reference.trial.c3d import read_c3d_recording
+
     built = build_trial(read_c3d_recording(path), side=spec.side or "right", stride=spec.stride or 1,
                         mass_kg=spec.mass_kg, height_m=spec.height_m)
     trial = built[0] if isinstance(built, tuple) else built  # (GaitTrial, TrialReport)
