@@ -1,4 +1,4 @@
-"""``gaitladder report``: one self-contained HTML report of a fit or of a reproduction."""
+"""``gaitladder report``: one self-contained HTML report of a fit, a reproduction or a cohort."""
 from __future__ import annotations
 
 from gaitladder.cli.registry import EXIT_OK, Ui, add_out_argument, load_fit, subcommand
@@ -10,14 +10,17 @@ def _report_arguments(p):
     src.add_argument("--fit", metavar="DIR", help="a fit directory: its model, fit summary and Figures 3-5")
     src.add_argument("--reproduce", metavar="DIR", help="a 'gaitladder reproduce' directory: every model, Table 1, "
                                                         "the findings and the figures")
+    src.add_argument("--cohort", metavar="DIR", help="a 'gaitladder cohort' directory: settings, tasks and "
+                                                     "failures, Table 1 over subjects, the findings with 95 %% "
+                                                     "Wilson intervals, the mechanisms and the figures")
     add_out_argument(p, kind="file", help="output HTML file (self-contained: images embedded)")
 
 
-@subcommand("report", help="Write one self-contained HTML report of a fit or of a reproduction.",
+@subcommand("report", help="Write one self-contained HTML report of a fit, a reproduction or a cohort.",
             arguments=_report_arguments)
 def run_report(args, ui: Ui) -> int:
-    from gaitladder.products.report_inputs import (reproduction_fit_dirs, write_fit_report,
-                                                   write_reproduction_report)
+    from gaitladder.products.report_inputs import (read_cohort_dir, reproduction_fit_dirs, write_cohort_report,
+                                                   write_fit_report, write_reproduction_report)
     from gaitladder.storage.atomic import check_output_file
     from gaitladder.storage.fit_dir import fit_reference, resimulate
 
@@ -29,6 +32,10 @@ def run_report(args, ui: Ui) -> int:
         reference = fit_reference(loaded, warn=ui.warn)
         ui.progress(f"re-simulating the fit in {loaded.directory} ({loaded.model.name}) for its figures")
         write_fit_report(loaded, reference, resimulate(loaded), out)
+    elif args.cohort:
+        cohort = read_cohort_dir(args.cohort)
+        ui.progress(f"report of the cohort in {args.cohort} ({len(cohort.state.get('subjects', []))} subject(s))")
+        write_cohort_report(cohort, out)
     else:
         loaded = [load_fit(p) for p in reproduction_fit_dirs(args.reproduce)]
         ui.progress(f"report of {len(loaded)} model(s) from {args.reproduce}")

@@ -1,4 +1,4 @@
-"""Cohort figures: per model, every subject's ground reaction force over single support and the cohort mean ± SD band, as PNG files.
+"""Cohort figures: per model, every subject's ground reaction force over single support with the cohort mean ± SD band, and the spread of each GRF feature over subjects, as PNG files.
 
 Time is normalised to % of the single-support window so subjects with
 different stride times share one axis. Agg canvas only (no ``pyplot``), as in
@@ -69,4 +69,55 @@ def write_cohort_figures(by_model: dict, out_dir, *, dpi: float = 110) -> list[P
     return out
 
 
-__all__ = ["build_cohort_grf_figure", "write_cohort_figures", "grf_on_window", "WINDOW_PCT"]
+def build_grf_feature_figure(rows, *, dpi: float = 100) -> Figure:
+    """Figure of each GRF feature's distribution over subjects, per model: a box (median, quartiles) and every subject.
+
+    Parameters
+    ----------
+    rows : sequence of dict
+        Per-subject rows with keys ``subject_id``, ``model`` (int), ``feature``
+        (a :class:`gaitladder.products.tables.GrfFeatures` field), ``unit``
+        (``% BW`` or ``s``) and ``value`` (float in ``unit``; NaN when the
+        feature is absent, e.g. no second vertical peak: left out, and the
+        count under the box says how many subjects have it).
+    """
+    rows = list(rows)
+    if not rows:
+        raise ValueError("no per-subject GRF features to plot; give at least one subject's row")
+    features = list(dict.fromkeys(r["feature"] for r in rows))
+    models = sorted({int(r["model"]) for r in rows})
+    units = {r["feature"]: r["unit"] for r in rows}
+    ncol = min(5, len(features))
+    nrow = -(-len(features) // ncol)
+    fig = Figure(figsize=(2.3 * ncol + 0.6, 2.5 * nrow + 0.4), dpi=dpi)
+    FigureCanvasAgg(fig)
+    for k, name in enumerate(features):
+        ax = fig.add_subplot(nrow, ncol, k + 1)
+        for pos, n in enumerate(models):
+            vals = np.array([float(r["value"]) for r in rows if r["feature"] == name and int(r["model"]) == n])
+            vals = vals[np.isfinite(vals)]
+            colour = model_colour(n)
+            if len(vals):
+                ax.boxplot(vals, positions=[pos], widths=0.55, showfliers=False, medianprops={"color": colour},
+                           boxprops={"color": colour}, whiskerprops={"color": colour}, capprops={"color": colour})
+                # Evenly spread offsets (not random jitter): the same input always gives the same picture.
+                offsets = np.linspace(-0.18, 0.18, len(vals)) if len(vals) > 1 else np.zeros(1)
+                ax.scatter(pos + offsets, vals, s=9, color=colour, alpha=0.75, zorder=3, lw=0)
+            ax.annotate(f"n={len(vals)}", (pos, 0.0), xycoords=("data", "axes fraction"), xytext=(0, 2),
+                        textcoords="offset points", ha="center", va="bottom", fontsize=6, color="#555")
+        ax.set_xticks(range(len(models)), [f"M{n}" for n in models], fontsize=7)
+        ax.set_xlim(-0.6, len(models) - 0.4)
+        ax.set_title(f"{name} ({units[name]})", fontsize=7)
+        ax.tick_params(axis="y", labelsize=6)
+        ax.grid(alpha=0.3, axis="y")
+    fig.tight_layout()
+    return fig
+
+
+def write_grf_feature_figure(rows, out_path, *, dpi: float = 100) -> Path:
+    """Write :func:`build_grf_feature_figure` of ``rows`` as a PNG file at ``out_path`` (atomically)."""
+    return save_figure(build_grf_feature_figure(rows, dpi=dpi), out_path)
+
+
+__all__ = ["build_cohort_grf_figure", "write_cohort_figures", "grf_on_window", "WINDOW_PCT",
+           "build_grf_feature_figure", "write_grf_feature_figure"]
