@@ -93,10 +93,12 @@ def build_grf_feature_figure(rows, *, dpi: float = 100) -> Figure:
     FigureCanvasAgg(fig)
     for k, name in enumerate(features):
         ax = fig.add_subplot(nrow, ncol, k + 1)
+        present = 0
         for pos, n in enumerate(models):
             vals = np.array([float(r["value"]) for r in rows if r["feature"] == name and int(r["model"]) == n])
             vals = vals[np.isfinite(vals)]
             colour = model_colour(n)
+            present += len(vals)
             if len(vals):
                 ax.boxplot(vals, positions=[pos], widths=0.55, showfliers=False, medianprops={"color": colour},
                            boxprops={"color": colour}, whiskerprops={"color": colour}, capprops={"color": colour})
@@ -105,6 +107,10 @@ def build_grf_feature_figure(rows, *, dpi: float = 100) -> Figure:
                 ax.scatter(pos + offsets, vals, s=9, color=colour, alpha=0.75, zorder=3, lw=0)
             ax.annotate(f"n={len(vals)}", (pos, 0.0), xycoords=("data", "axes fraction"), xytext=(0, 2),
                         textcoords="offset points", ha="center", va="bottom", fontsize=6, color="#555")
+        if not present:  # e.g. no fit shows a second vertical peak or a heel rise
+            ax.text(0.5, 0.5, "absent in every fit", transform=ax.transAxes, ha="center", va="center",
+                    fontsize=7, color="#555")
+            ax.set_yticks([])
         ax.set_xticks(range(len(models)), [f"M{n}" for n in models], fontsize=7)
         ax.set_xlim(-0.6, len(models) - 0.4)
         ax.set_title(f"{name} ({units[name]})", fontsize=7)

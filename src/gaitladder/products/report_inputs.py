@@ -151,6 +151,12 @@ def _csv_rows(path: Path, columns) -> list[dict] | None:
     return rows
 
 
+def _count(text):
+    """A count cell as an int (so the report right-aligns it), else as given."""
+    v = _num(text)
+    return int(v) if isinstance(v, float) and math.isfinite(v) and v == int(v) else text
+
+
 def _pm(mean, sd, digits: int = 2) -> str:
     if not isinstance(mean, float) or not math.isfinite(mean):
         return "n/a"
@@ -235,13 +241,12 @@ def cohort_table_section(rows: list | None):
         summary = [r for r in mine if r["kind"] == "summary"]
         for g in dict.fromkeys(r["group"] for r in summary):
             these = [r for r in summary if r["group"] == g]
-            n = max((int(_num(r["n"])) for r in these if isinstance(_num(r["n"]), float)
-                     and math.isfinite(_num(r["n"]))), default=0)
+            n = max((c for c in map(_count, (r["n"] for r in these)) if isinstance(c, int)), default=0)
             blocks.append(Table(
                 title=f"Model {m}, {_group_title(g)} (n = {n})",
                 header=("quantity", "mean ± SD", "median (IQR)", "n"),
                 rows=tuple((f"{r['item']} {r['quantity']} ({r['unit']})", _pm(_num(r["mean"]), _num(r["sd"])),
-                            _median_iqr(_num(r["median"]), _num(r["q1"]), _num(r["q3"])), r["n"])
+                            _median_iqr(_num(r["median"]), _num(r["q1"]), _num(r["q3"])), _count(r["n"]))
                            for r in these)))
         subjects = [r for r in mine if r["kind"] == "subject"]
         items = list(dict.fromkeys((r["quantity"], r["item"], r["unit"]) for r in subjects))
@@ -298,7 +303,7 @@ def cohort_mechanisms_section(rows: list | None):
         blocks.append(Table(
             title=f"GRF features and paired changes, {_group_title(g)}",
             header=("row", "feature", "unit", "n", "mean ± SD", "median (IQR)"),
-            rows=tuple((_row_label(r["row"]), r["feature"], r["unit"], r["n"],
+            rows=tuple((_row_label(r["row"]), r["feature"], r["unit"], _count(r["n"]),
                         _pm(_num(r["mean"]), _num(r["sd"]), digits[r["unit"]]),
                         _median_iqr(_num(r["median"]), _num(r["q1"]), _num(r["q3"]), digits[r["unit"]]))
                        for r in these)))
@@ -321,11 +326,12 @@ def cohort_grf_feature_rows(d, state: dict) -> list[dict]:
     from gaitladder.storage.formats import read_trajectory_csv
 
     d = Path(d)
-    done = [k.rsplit("/model", 1) for k, t in state["tasks"].items()
+    keys = [k.rsplit("/model", 1) for k, t in state["tasks"].items()
             if isinstance(t, dict) and t.get("status") == "done" and "/model" in k]
     order = {sid: i for i, sid in enumerate(state.get("subjects", []))}
-    done = sorted((sid, int(m)) for sid, m in done if m.isdigit())
-    done.sort(key=lambda t: (t[1], order.get(t[0], len(order))))
+    # By model, then in the manifest's subject order (as the cohort tables list them).
+    done = sorted(((sid, int(m)) for sid, m in keys if m.isdigit()),
+                  key=lambda t: (t[1], order.get(t[0], len(order)), t[0]))
     out = []
     for sid, m in done:
         fd = d / "subjects" / sid / f"model{m}"
