@@ -78,6 +78,11 @@ class ParametricEquations:
             qdd = ldl_solve(self.mass_p(q, p), self.forcing_p(q, qd, tau, p))
         return ca.Function("accelerations_sx_p", [q, qd, tau, p], [qdd], ["q", "qd", "tau", "p"], ["qdd"])
 
+    @functools.cached_property
+    def lumped(self) -> "LumpedEquations":
+        """The per-point functions with their ``p``-only subexpressions taken out: see :class:`LumpedEquations`."""
+        return lump_parameters(self)
+
     def to_json(self) -> dict:
         data = {name: getattr(self, name).serialize() for name in PARAMETRIC_FUNCTIONS}
         data["extra"] = {k: f.serialize() for k, f in self.extra.items()}
@@ -305,6 +310,56 @@ class PhaseEquations:
         return ca.Function("accelerations_sx", [q, qd, tau], [qdd], ["q", "qd", "tau"], ["qdd"])
 
 
+@dataclass(frozen=True, eq=False)
+class LumpedEquations:
+    """``implicit_p``, ``outputs_p`` and ``accel_sx_p_fn`` of lumped parameters ``d = derived(p)`` instead of ``p``.
+
+    Every subexpression of those functions that depends on ``p`` alone (a lumped inertia, a COM offset
+    times a mass, ...) is one entry of ``d`` (D,), computed once per subject by ``derived``; the
+    per-point functions then do only the work the constant-folded (bound) equations do, so an NLP whose
+    parameters are ``d`` evaluates as fast as one with the subject's numbers folded in, and is still
+    shared by every subject of the structure (the layout of ``d`` depends on the structure alone).
+
+    Attributes
+    ----------
+    derived : casadi.Function
+        ``p (P,) -> d (D,)``, the lumped parameters (SI units of products of the parameters).
+    implicit : casadi.Function
+        ``(q, qd, qdd, tau, d) -> M q'' - f`` (n,).
+    outputs : casadi.Function
+        ``(q, qd, qdd, d) ->`` the rows of :data:`OUTPUT_NAMES` (7,).
+    accel : casadi.Function
+        ``(q, qd, tau, d) -> q''`` (n,), straight-line SX.
+    """
+
+    derived: ca.Function
+    implicit: ca.Function
+    outputs: ca.Function
+    accel: ca.Function
+
+    def values(self, params) -> np.ndarray:
+        """``d`` (D,) of the subject parameter vector ``params`` (P,)."""
+        return np.asarray(self.derived(np.asarray(params, dtype=float)), dtype=float).ravel()
+
+
+def lump_parameters(par: ParametricEquations) -> LumpedEquations:
+    """Take the ``p``-only subexpressions out of ``par``'s per-point functions (one shared ``d`` for all three)."""
+    n, m, P = len(par.coordinates), len(par.moment_joints), len(par.parameter_names)
+    q, qd, qdd, tau, p = (ca.SX.sym("q", n), ca.SX.sym("qd", n), ca.SX.sym("qdd", n), ca.SX.sym("tau", m),
+                          ca.SX.sym("p", P))
+    exprs = [par.implicit_p(q, qd, qdd, tau, p), par.outputs_p(q, qd, qdd, p), par.accel_sx_p_fn(q, qd, tau, p)]
+    # extract_trivial: a bare p entry becomes an entry of d too, so nothing below depends on p.
+    body, syms, parts = ca.extract_parametric(exprs, p, {"extract_trivial": True, "prefix": "d_"})
+    d = ca.vertcat(*syms) if syms else ca.SX.sym("d", 0)
+    values = ca.vertcat(*parts) if parts else ca.SX(0, 1)
+    return LumpedEquations(
+        derived=ca.Function("lumped_parameters", [p], [values], ["p"], ["d"]),
+        implicit=ca.Function("implicit_d", [q, qd, qdd, tau, d], [body[0]], ["q", "qd", "qdd", "tau", "d"],
+                             ["residual"]),
+        outputs=ca.Function("outputs_d", [q, qd, qdd, d], [body[1]], ["q", "qd", "qdd", "d"], ["out"]),
+        accel=ca.Function("accelerations_sx_d", [q, qd, tau, d], [body[2]], ["q", "qd", "tau", "d"], ["qdd"]))
+
+
 def bind_function(fn_p: ca.Function, params: np.ndarray, name: str) -> ca.Function:
     """``fn_p`` (SX, ``p`` last) with ``params`` folded in as constants: an SX function of the other inputs."""
     k = fn_p.n_in() - 1
@@ -339,4 +394,4 @@ def bind(par: ParametricEquations, model, params: np.ndarray) -> PhaseEquations:
         structure_key=par.structure_key, parametric=par)
 
 
-__all__ = ["OUTPUT_NAMES", "ParametricEquations", "PhaseEquations", "bind", "bind_function"]
+__all__ = ["OUTPUT_NAMES", "LumpedEquations", "ParametricEquations", "PhaseEquations", "bind", "bind_function"]

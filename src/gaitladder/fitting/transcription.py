@@ -25,20 +25,20 @@ from gaitladder.simulation.simulator import InitialState
 
 COP_REACHES_MTP = "cop_reaches_mtp"
 SUBJECT_AS_PARAMETERS = True
-"""Use the derivation's subject-parameterised equations (``implicit_p``) when it has them: a new subject
-then reuses the compiled NLP (no construction), at the price of dearer evaluations (measured ~1.5x the
-IPOPT function time of the constant-folded equations on Model 5). False: the bound equations, one NLP
-per subject."""
+"""Use the derivation's subject-parameterised equations when it has them, as functions of the lumped
+parameters ``d(p)`` (:class:`gaitladder.dynamics.equations.LumpedEquations`): a new subject then reuses the
+compiled NLP (no construction) and the evaluations cost what the constant-folded equations cost. False: the
+bound equations, one NLP per subject."""
 
 
 # --------------------------------------------------------------------------- subject-parameterised dynamics
 
 @dataclass(frozen=True)
 class Dynamics:
-    """One phase's equations as functions of the subject's parameter vector ``p`` (last input).
+    """One phase's equations as functions of the subject's (lumped) parameter vector ``p`` (last input).
 
     ``implicit(q, qd, qdd, tau, p) -> M q'' - f`` (n,), ``outputs(q, qd, qdd, p)`` (GRF N, COP moment N*m, ...),
-    ``accel(q, qd, tau, p) -> q''`` (SX, straight-line solve); ``params`` (P,) the subject's numbers and
+    ``accel(q, qd, tau, p) -> q''`` (SX, straight-line solve); ``params`` (D,) the subject's lumped numbers and
     ``key`` what identifies the functions (the structure key when the equations take ``p``, else the
     description itself: then a new subject means a new NLP).
     """
@@ -54,9 +54,14 @@ class Dynamics:
 def dynamics(model: ModelDescription, phase: str) -> Dynamics:
     """The phase's equations with the subject as a parameter when the derivation offers it (``implicit_p``)."""
     eq = derive(model, phase)
-    if SUBJECT_AS_PARAMETERS and hasattr(eq, "implicit_p") and hasattr(eq, "params"):
-        return Dynamics(eq=eq, implicit=eq.implicit_p, outputs=eq.outputs_p, accel=eq.accel_sx_p_fn,
-                        params=np.asarray(eq.params, dtype=float).ravel(), key=(eq.structure_key, phase))
+    if SUBJECT_AS_PARAMETERS and hasattr(eq, "parametric") and hasattr(eq, "params"):
+        # The NLP's subject numbers are the lumped parameters d(p), computed here once per subject: with p
+        # itself, every point (and every derivative IPOPT asks for) recomputed the p-only products, which
+        # made the evaluations ~1.8x those of the constant-folded equations (Model 5).
+        lumped = eq.parametric.lumped
+        return Dynamics(eq=eq, implicit=_constant_last(lumped.implicit), outputs=_constant_last(lumped.outputs),
+                        accel=_constant_last(lumped.accel), params=lumped.values(eq.params),
+                        key=(eq.structure_key, phase))
     n, m = eq.n, len(eq.moment_joints)
     q, qd, qdd, tau, p = (ca.SX.sym("q", n), ca.SX.sym("qd", n), ca.SX.sym("qdd", n), ca.SX.sym("tau", m),
                           ca.SX.sym("p", 0))
@@ -65,6 +70,14 @@ def dynamics(model: ModelDescription, phase: str) -> Dynamics:
     accel = ca.Function("accel_p", [q, qd, tau, p], [eq.accel_sx_fn(q, qd, tau)])
     return Dynamics(eq=eq, implicit=implicit, outputs=outputs, accel=accel, params=np.zeros(0),
                     key=(description_key(model), phase))
+
+
+def _constant_last(fn: ca.Function, n_constant: int = 1) -> ca.Function:
+    """``fn`` (SX) with its last ``n_constant`` inputs not differentiated: they are NLP parameters, and
+    IPOPT's Jacobian and Hessian would otherwise carry their (discarded) derivative blocks at every point."""
+    ins = [ca.SX.sym(fn.name_in(i), fn.sparsity_in(i)) for i in range(fn.n_in())]
+    diff = [True] * (fn.n_in() - n_constant) + [False] * n_constant
+    return ca.Function(fn.name(), ins, fn.call(ins), fn.name_in(), fn.name_out(), {"is_diff_in": diff})
 
 
 def description_key(model: ModelDescription):
@@ -158,7 +171,8 @@ def _cop_reaches_mtp(spec: PhaseSpec) -> ca.Function:
     q, qd, qdd = ca.SX.sym("q", n), ca.SX.sym("qd", n), ca.SX.sym("qdd", n)
     p, c = ca.SX.sym("p", dyn.params.size), ca.SX.sym("c", 2)
     out = dyn.outputs(q, qd, qdd, p)
-    return ca.Function("cop_gap", [q, qd, qdd, p, c], [(out[2] - c[0] * out[1]) / c[1]])
+    return ca.Function("cop_gap", [q, qd, qdd, p, c], [(out[2] - c[0] * out[1]) / c[1]],
+                       {"is_diff_in": [True, True, True, False, False]})
 
 
 EVENTS: dict[str, Callable[[PhaseSpec], ca.Function]] = {COP_REACHES_MTP: _cop_reaches_mtp}
