@@ -113,7 +113,9 @@ def point_cost_function(model: ModelDescription, opts) -> ca.Function:
             flex = joint_angles_from_segment_angles(0.0, qf[names.index(thigh)], qf[names.index(shank)])["knee_flexion"]
             hyper += ca.fmax(-flex, 0) ** 2 / MIN_ANGLE_SCALE_RAD ** 2
     integrand = err / float(track.sum()) + reg / max(m, 1) + hyper_w * hyper
-    return ca.Function("cost_point", [qf, qdf, tau, ref, t, w], [integrand])
+    # w is made of NLP parameters: no derivative of it, so the NLP's Hessian skips its adjoints at every point.
+    return ca.Function("cost_point", [qf, qdf, tau, ref, t, w], [integrand],
+                       {"is_diff_in": [True] * 5 + [False]})
 
 
 def reference_matrix(reference: ModelReference) -> np.ndarray:
