@@ -500,7 +500,11 @@ def summary_dict(result, *, extra: Mapping | None = None) -> dict:
         "events": [{"name": e.name, "time_s": e.time_s, "from_phase": e.from_phase, "to_phase": e.to_phase}
                    for e in result.events],
         "heel_rise_time_s": result.heel_rise_time_s(),
+        "status": int(getattr(result, "status", 0)),
+        "success": bool(getattr(result, "success", True)),
+        "message": str(getattr(result, "message", "")),
         "warnings": [str(w) for w in result.warnings],
+        "warning_codes": [getattr(w, "code", None) for w in result.warnings],
         "integrator": {"method": result.method, "rtol": result.rtol, "atol": result.atol},
         "versions": versions(),
     }
