@@ -60,7 +60,10 @@ def run_equations(args, ui: Ui) -> int:
         ui.print("  coordinates (absolute segment angles, anticlockwise from upright standing; see "
                  "gaitladder.conventions):")
         for i, (seg, q, qd) in enumerate(zip(coords, eq.q, eq.qd), start=1):
-            ui.print(f"    q{i} = {q} (rad): angle of {seg}; {qd} (rad/s) its rate")
+            if seg in ("root_x", "root_y"):  # a free base's position, not an angle
+                ui.print(f"    q{i} = {q} (m): {seg[-1]} of the root joint; {qd} (m/s) its rate")
+            else:
+                ui.print(f"    q{i} = {q} (rad): angle of {seg}; {qd} (rad/s) its rate")
         if locked:
             ui.print("  locked: " + ", ".join(f"{s} = {v:g} rad" for s, v in locked.items()))
         ui.print("  moments (N*m, anticlockwise-positive on the child segment): "
