@@ -2,33 +2,14 @@
 from __future__ import annotations
 
 import os
-from pathlib import Path
 import subprocess
 import sys
 
 import pytest
 
 from gaitladder import errors
-from gaitladder.cli.main import main
 
-SRC = Path(__file__).resolve().parents[1] / "src"
-WINTER_1991 = SRC / "gaitladder" / "data" / "winter1991_natural_cadence.csv"
-
-
-def run(capsys, *argv):
-    code = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-def one_line(code, out, err, *words):
-    assert code == 2, err
-    assert out == ""
-    lines = err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("gaitladder: error: ") and "; " in lines[0], err
-    for w in words:
-        assert w in lines[0], (w, lines[0])
-    return lines[0]
+from cli_helpers import SRC, WINTER_1991, one_line, run  # noqa: F401
 
 
 # --------------------------------------------------------------------------- the hierarchy
