@@ -6,6 +6,7 @@ import os
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,6 +14,7 @@ import pytest
 from gaitladder.storage import limits
 
 from cli_helpers import SRC, WINTER_1991, one_line, run  # noqa: F401
+from gaitladder.cli.main import main
 
 
 def test_range_checks_and_words():
