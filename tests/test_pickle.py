@@ -119,8 +119,6 @@ def test_marker_result_pickles():
     deep_equal(result, round_trip(result))
 
 
-@pytest.mark.xfail(not hasattr(ModelDescription, "from_dict"), strict=False,
-                   reason="ModelDescription.from_dict is added by the model engineer (branch h-model-sim)")
 @pytest.mark.parametrize("number", MODEL_NUMBERS)
 def test_descriptions_round_trip_through_json(models, number):
     m = models[number]

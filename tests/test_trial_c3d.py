@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 from scipy.interpolate import CubicSpline
 
+from gaitladder.conventions import GRAVITY_MPS2
 from test_trial_helpers import S2MLAB, SCHREIBER, built, recording
 
 BOTH = [SCHREIBER.name, S2MLAB.name]
@@ -109,7 +110,7 @@ def test_mass_from_the_plates_when_the_file_has_none():
     t = rec.plates[0].time_s
     inside = (t >= rhs) & (t <= lhs)
     fz = sum(p.force_n[inside, 2] for p in rec.plates)
-    assert trial.mass_kg == pytest.approx(fz.mean() / 9.81, rel=0.01)
+    assert trial.mass_kg == pytest.approx(fz.mean() / GRAVITY_MPS2, rel=0.01)
     assert 50 < trial.mass_kg < 90
 
 

@@ -6,7 +6,6 @@ import json
 import numpy as np
 import pytest
 
-import gaitladder.cli.trial  # noqa: F401  (registers the sub-command until the lead wires it into cli/main.py)
 from gaitladder.cli.main import main
 from gaitladder.reference.gait_table import load_gait_table, load_winter1991
 from gaitladder.reference.trial.format import read_trial_csv

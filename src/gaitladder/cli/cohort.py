@@ -8,7 +8,7 @@ import sys
 
 from gaitladder.cli.main import (EXIT_OK, Ui, _int_at_least, _model_number, add_out_argument, add_timing_argument,
                                  subcommand)
-from gaitladder.errors import UserError
+from gaitladder.errors import InputError
 
 EXIT_SOME_FAILED = 3
 EXIT_INTERRUPTED = 130
@@ -18,11 +18,11 @@ def _models(text: str) -> tuple[int, ...]:
     try:
         models = tuple(_model_number(m) for m in text.split(",") if m.strip())
     except argparse.ArgumentTypeError as exc:
-        raise UserError(f"--models: {exc}") from None
+        raise InputError(f"--models: {exc}") from None
     if not models:
-        raise UserError("--models is empty; give e.g. --models 1,2,3,4,5")
+        raise InputError("--models is empty; give e.g. --models 1,2,3,4,5")
     if len(set(models)) != len(models):
-        raise UserError(f"--models names a model twice ({text}); give each once, e.g. --models 1,2,3,4,5")
+        raise InputError(f"--models names a model twice ({text}); give each once, e.g. --models 1,2,3,4,5")
     return models
 
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 import os
 
 from gaitladder.cli.main import EXIT_OK, Ui, _finite_float, _int_at_least, add_out_argument, subcommand
-from gaitladder.errors import UserError
+from gaitladder.errors import InputError
 
 
 def _trial_arguments(p):
@@ -35,15 +35,15 @@ def _trial_arguments(p):
 
 def _check_inputs(args):
     if (args.file is None) == (args.ik is None):
-        raise UserError("give either a trial FILE (.c3d or .trc) or --ik FILE.mot; see 'gaitladder trial --help'")
+        raise InputError("give either a trial FILE (.c3d or .trc) or --ik FILE.mot; see 'gaitladder trial --help'")
     if args.file is not None and (args.id or args.grf or args.external_loads):
-        raise UserError("--id, --grf and --external-loads go with --ik; drop them or give --ik FILE.mot")
+        raise InputError("--id, --grf and --external-loads go with --ik; drop them or give --ik FILE.mot")
     if args.external_loads and not args.grf:
-        raise UserError("--external-loads names the forces of a --grf file; give --grf FILE.mot too")
+        raise InputError("--external-loads names the forces of a --grf file; give --grf FILE.mot too")
     if args.file is not None and os.path.splitext(args.file)[1].lower() not in (".c3d", ".trc"):
-        raise UserError(f"{args.file}: unknown trial type; give a .c3d or .trc file, or --ik FILE.mot")
+        raise InputError(f"{args.file}: unknown trial type; give a .c3d or .trc file, or --ik FILE.mot")
     if not args.cutoff > 0:
-        raise UserError(f"filter cut-off must be > 0 Hz, got {args.cutoff:g}; e.g. --cutoff 6")
+        raise InputError(f"filter cut-off must be > 0 Hz, got {args.cutoff:g}; e.g. --cutoff 6")
 
 
 def _build(args):
@@ -76,7 +76,7 @@ def run_trial(args, ui: Ui) -> int:
     plot = check_output_file(args.plot) if args.plot else None
     for given in (args.file, args.ik, args.id, args.grf):
         if given and out.exists() and os.path.exists(given) and os.path.samefile(given, out):
-            raise UserError(f"--out {out} is an input file; give another output name")
+            raise InputError(f"--out {out} is an input file; give another output name")
     trial, report = _build(args)
     for line in report.lines():
         ui.print(line)

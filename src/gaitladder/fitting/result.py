@@ -13,16 +13,12 @@ from gaitladder.fitting.options import RESIM_TOLERANCE_DEG, FitOptions
 from gaitladder.model.description import ModelDescription
 from gaitladder.reference.gait_table import ModelReference
 from gaitladder.simulation.simulator import InitialState, SimulationResult, simulate
-
-try:  # structured warnings where the simulator has them (str() is the text either way)
-    from gaitladder.simulation.warnings import SimWarning as _Structured
-except ImportError:  # pragma: no cover - older simulator: plain strings
-    _Structured = None
+from gaitladder.simulation.warnings import SimWarning
 
 
-def fit_warning(code: str, text: str, *, time_s: float = float("nan"), value: float | None = None):
-    """A fit's own warning: a ``SimWarning`` (``code``, ``time_s`` s, ``text``, ``value``) if available, else ``text``."""
-    return text if _Structured is None else _Structured(code, time_s, text, value)
+def fit_warning(code: str, text: str, *, time_s: float = float("nan"), value: float | None = None) -> SimWarning:
+    """A fit's own warning as a ``SimWarning`` (``code``, ``time_s`` s, ``text``, ``value``)."""
+    return SimWarning(code, time_s, text, value)
 
 
 @dataclass(frozen=True)
@@ -76,8 +72,8 @@ class FitResult:
     switch_times_s : tuple of float
         The optimiser's switch times, one per phase transition, s.
     warning_details : tuple
-        The same warnings as structured objects (``SimWarning``: code, time, text, value) where the
-        simulator provides them, else their text; ``str()`` of each is the entry of ``warnings``.
+        The same warnings as structured objects (``SimWarning``: code, time, text, value);
+        ``str()`` of each is the entry of ``warnings``.
     """
 
     model: ModelDescription

@@ -12,13 +12,12 @@ from collections import OrderedDict
 import hashlib
 import json
 from dataclasses import dataclass
-from typing import Callable, Protocol
+from typing import Callable
 
 import casadi as ca
 import numpy as np
 
 from gaitladder.dynamics.lagrange import derive
-from gaitladder.fitting.guess import Guess
 from gaitladder.fitting.ipopt import SolveOutcome, ipopt_solver, run
 from gaitladder.model.description import ModelDescription
 from gaitladder.simulation.simulator import InitialState
@@ -180,29 +179,7 @@ EVENTS: dict[str, Callable[[PhaseSpec], ca.Function]] = {COP_REACHES_MTP: _cop_r
 ``g <= 0`` at every point and reaches ``g = 0`` at its end (the simulator's event rule)."""
 
 
-# --------------------------------------------------------------------------- the protocol and the compiled-NLP cache
-
-class Transcription(Protocol):
-    """What the driver needs of a transcription (one NLP of a fixed mesh/step split).
-
-    ``nlp`` ({"x", "p", "f", "g"}), ``lbx``, ``ubx``, ``lbg``, ``ubg`` (ndarrays), and:
-    """
-
-    def start_vector(self, guess: Guess) -> np.ndarray:
-        """Decision vector from a guess."""
-
-    def parameters(self, model, reference, opts) -> np.ndarray:
-        """The NLP parameter vector of this subject and reference."""
-
-    def switch_times(self, x) -> tuple:
-        """The solution's switch times, s."""
-
-    def as_guess(self, x, base: Guess) -> Guess:
-        """The solution as a guess (warm starts, perturbations)."""
-
-    def trajectory(self, x) -> tuple:
-        """(t_s (P,), angles_rad (P, S), initial InitialState, nodes_nm (K, m))."""
-
+# --------------------------------------------------------------------------- the compiled-NLP cache
 
 class CompiledNLP:
     """A transcription and its IPOPT instances (one per tolerance and iteration limit)."""

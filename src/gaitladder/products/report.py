@@ -20,7 +20,7 @@ import re
 from typing import Mapping, Sequence
 
 from gaitladder.errors import InputError
-from gaitladder.storage.files import atomic_path
+from gaitladder.storage.atomic import atomic_write_text
 from gaitladder import __version__
 
 _IMAGE_TYPES = ((b"\x89PNG\r\n\x1a\n", "image/png"), (b"GIF87a", "image/gif"), (b"GIF89a", "image/gif"),
@@ -406,6 +406,4 @@ def write_report(out_path, *, fits: Mapping | None = None, table_md=None, findin
         raise ReportError(f"output directory {out.parent} does not exist; create it first")
     text = render_html(build_sections(fits=fits, table_md=table_md, findings_md=findings_md, figures=figures,
                                       description=description, sections=sections), title=title, subtitle=subtitle)
-    with atomic_path(out) as tmp, open(tmp, "w", encoding="utf-8") as fh:
-        fh.write(text)
-    return out
+    return atomic_write_text(out, text)

@@ -241,7 +241,8 @@ def atomic_path(path, *, suffix: str = ".tmp"):
 
 def _write_file(path: Path, data: str | bytes) -> None:
     mode = "wb" if isinstance(data, bytes) else "w"
-    with open(path, mode, **({} if isinstance(data, bytes) else {"newline": ""})) as fh:
+    # Text is UTF-8 whatever the locale: the outputs carry units and dashes (e.g. "±", "–").
+    with open(path, mode, **({} if isinstance(data, bytes) else {"newline": "", "encoding": "utf-8"})) as fh:
         fh.write(data)
         fh.flush()
         os.fsync(fh.fileno())

@@ -11,7 +11,13 @@ _VERSIONED = ("numpy", "scipy", "sympy", "casadi", "matplotlib")
 
 
 def versions() -> dict:
-    """Versions of gaitladder, numpy, scipy, sympy, casadi and python (str each)."""
+    """Versions of gaitladder, numpy, scipy, sympy, casadi and python (str each); a fresh copy per call."""
+    return dict(_versions())
+
+
+@functools.lru_cache(maxsize=1)
+def _versions() -> dict:
+    """Looked up once per process: package metadata does not change while it runs."""
     from gaitladder import __version__
 
     out = {"gaitladder": __version__}

@@ -26,7 +26,9 @@ from pathlib import Path
 from typing import Callable, Iterable
 
 from gaitladder.errors import UserError
-from gaitladder.storage.files import _jsonable, atomic_path, atomic_write_text, versions
+from gaitladder.storage.atomic import atomic_write_bytes, atomic_write_text
+from gaitladder.storage.formats import _jsonable
+from gaitladder.storage.versions import versions
 from gaitladder.storage.fit_dir import write_fit_dir
 from gaitladder.study.subject import SubjectModelResult, SubjectResult, SubjectSpec, run_subject
 
@@ -183,8 +185,7 @@ def run_cohort_dir(specs, out_dir, executor, *, resume: bool = False,
             d = task_dir(out, res.subject_id, res.model_number)
             d.parent.mkdir(parents=True, exist_ok=True)
             write_fit_dir(res.fit, d, extra={"subject_id": res.subject_id})
-            with atomic_path(d / RESULT_FILE) as tmp, open(tmp, "wb") as fh:
-                pickle.dump(res, fh, protocol=pickle.HIGHEST_PROTOCOL)
+            atomic_write_bytes(d / RESULT_FILE, pickle.dumps(res, protocol=pickle.HIGHEST_PROTOCOL))
         state["tasks"][key] = {"status": "done" if res.ok else "failed", "failure": res.failure,
                                "converged": res.fit.success if res.ok else None,
                                "task_wall_time_s": res.wall_time_s, "task_cpu_time_s": res.cpu_time_s,

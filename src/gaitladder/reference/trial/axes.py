@@ -5,7 +5,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gaitladder.errors import UserError
+from gaitladder.errors import InputError
 
 _AXES = "xyz"
 
@@ -39,12 +39,12 @@ class LabAxes:
 
 
 def parse_axis(text: str, option: str) -> str:
-    """``x``, ``+x``, ``-Y``... -> the signed form ``+x``; raises UserError naming ``option``."""
+    """``x``, ``+x``, ``-Y``... -> the signed form ``+x``; raises InputError naming ``option``."""
     t = str(text).strip().lower()
     if len(t) == 1:
         t = "+" + t
     if len(t) != 2 or t[0] not in "+-" or t[1] not in _AXES:
-        raise UserError(f"{option} {text!r} is not a lab axis; give one of +x, -x, +y, -y, +z, -z")
+        raise InputError(f"{option} {text!r} is not a lab axis; give one of +x, -x, +y, -y, +z, -z")
     return t
 
 
@@ -73,7 +73,7 @@ def detect_axes(recording, pelvis_labels, foot_labels, *, forward: str | None = 
         forward = parse_axis(forward, "--forward-axis")
         sources.append(f"forward {forward} given")
     if forward[1] == up[1]:
-        raise UserError(f"walking axis {forward} and up axis {up} are the same lab axis; "
+        raise InputError(f"walking axis {forward} and up axis {up} are the same lab axis; "
                         "give different --forward-axis and --up-axis")
     return LabAxes(forward=forward, up=up, source="; ".join(sources))
 
@@ -98,11 +98,11 @@ def _detect_forward(recording, pelvis_labels, up):
     centre = np.nanmean([recording.markers_m[n] for n in pelvis_labels], axis=0)
     seen = np.where(np.all(np.isfinite(centre), axis=1))[0]
     if seen.size < 2:
-        raise UserError("the pelvis markers are never seen; check the marker labels or give --forward-axis")
+        raise InputError("the pelvis markers are never seen; check the marker labels or give --forward-axis")
     travel = centre[seen[-1]] - centre[seen[0]]
     travel[_AXES.index(up[1])] = 0.0
     k = int(np.argmax(np.abs(travel)))
     if abs(travel[k]) < 0.2:
-        raise UserError(f"the pelvis travels only {abs(travel[k]):.2f} m in the record (treadmill?); "
+        raise InputError(f"the pelvis travels only {abs(travel[k]):.2f} m in the record (treadmill?); "
                         "give --forward-axis")
     return ("+" if travel[k] > 0 else "-") + _AXES[k]

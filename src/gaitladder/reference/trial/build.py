@@ -7,7 +7,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 from gaitladder.conventions import GRAVITY_MPS2
-from gaitladder.errors import UserError
+from gaitladder.errors import InputError
 from gaitladder.frozen import FrozenMap
 from gaitladder.reference.trial import angles as ang
 from gaitladder.reference.trial import events as ev
@@ -74,14 +74,14 @@ class TrialReport:
 # --------------------------------------------------------------------------- markers
 
 def _fill_gaps(recording, labels, notes):
-    """Needed markers with gaps <= MAX_GAP_S filled by cubic spline; UserError for a longer gap.
+    """Needed markers with gaps <= MAX_GAP_S filled by cubic spline; InputError for a longer gap.
 
     A gap's length is the time between the valid samples either side of it (s). The record is
     first trimmed to the frames where every needed marker is seen (its ends are not gaps).
     """
     seen = np.all([np.all(np.isfinite(recording.markers_m[lab]), axis=1) for lab in labels], axis=0)
     if not seen.any():
-        raise UserError(f"{recording.source}: no frame shows every needed marker ({', '.join(labels)}); "
+        raise InputError(f"{recording.source}: no frame shows every needed marker ({', '.join(labels)}); "
                         "check the labels or give --marker-map")
     first, last = int(np.argmax(seen)), len(seen) - 1 - int(np.argmax(seen[::-1]))
     if first > 0 or last < len(seen) - 1:
@@ -101,7 +101,7 @@ def _fill_gaps(recording, labels, notes):
         for s, e in ev.runs(bad):
             length = (min(e + 1, len(t) - 1) - max(s - 1, 0)) / recording.rate_hz
             if length > MAX_GAP_S:
-                raise UserError(f"marker {lab} is missing for {length:.2f} s from t = {t[s]:.2f} s (longer than "
+                raise InputError(f"marker {lab} is missing for {length:.2f} s from t = {t[s]:.2f} s (longer than "
                                 f"{MAX_GAP_S:g} s); fill the gap in the lab software or map another marker to its "
                                 "role with --marker-map")
         good = ~bad
@@ -232,7 +232,7 @@ def _mass_from_plates(plates, contacts, events, axes, stride):
 def _stride(events, side, n, source):
     strikes = [e for e in events if e.side == side and e.kind == "heel_strike"]
     if len(strikes) < n + 1:
-        raise UserError(f"{source}: {len(strikes)} {side} heel strike(s) found, so no full stride {n} "
+        raise InputError(f"{source}: {len(strikes)} {side} heel strike(s) found, so no full stride {n} "
                         f"(less than one full stride); give a trial from one {side} heel strike past the next, "
                         "or another --side/--stride")
     return strikes[n - 1].time_s, strikes[n].time_s
@@ -298,15 +298,15 @@ def _subject(recording_subject, mass_kg, height_m):
         height, h_from = recording_subject["height_m"], f"{recording_subject['from']}"
     for v, name, lo, hi, unit in ((mass, "mass", 20, 250, "kg"), (height, "height", 0.8, 2.5, "m")):
         if v is not None and not lo <= v <= hi:
-            raise UserError(f"body {name} {v:g} {unit} is implausible; give --{name} in {unit} ({lo}-{hi})")
+            raise InputError(f"body {name} {v:g} {unit} is implausible; give --{name} in {unit} ({lo}-{hi})")
     return mass, m_from, height, h_from
 
 
 def _check_side_stride(side, stride):
     if side not in SIDES:
-        raise UserError(f"side {side!r} is not right or left; give --side right or --side left")
+        raise InputError(f"side {side!r} is not right or left; give --side right or --side left")
     if not (isinstance(stride, int) and stride >= 1):
-        raise UserError(f"stride {stride!r} must be a whole number >= 1; e.g. --stride 1")
+        raise InputError(f"stride {stride!r} must be a whole number >= 1; e.g. --stride 1")
 
 
 # --------------------------------------------------------------------------- marker trials (C3D, TRC)
@@ -342,7 +342,7 @@ def build_trial(recording: LabRecording, *, side: str = "right", stride: int = 1
 
     Raises
     ------
-    UserError
+    InputError
         One line naming the problem and the fix.
     """
     _check_side_stride(side, stride)
@@ -360,7 +360,7 @@ def build_trial(recording: LabRecording, *, side: str = "right", stride: int = 1
     if rec.plates:
         contacts = [c for p in rec.plates for c in ev.plate_contacts(p, up_index)]
         if not contacts:
-            raise UserError(f"{rec.source}: the force plates never load above {ev.CONTACT_THRESHOLD_N:g} N; check "
+            raise InputError(f"{rec.source}: the force plates never load above {ev.CONTACT_THRESHOLD_N:g} N; check "
                             "the plate channels and zeroing in the lab software")
         feet = {s: 0.5 * (filt[mset[f"{s}_heel"]] + filt[mset[f"{s}_toe"]]) for s in SIDES}
         horizontal = np.array([[1.0 if i == j else 0.0 for j in range(3)] for i in range(3) if i != up_index]).T
@@ -393,10 +393,10 @@ def build_trial(recording: LabRecording, *, side: str = "right", stride: int = 1
     if mass is None and contacts:
         mass, m_from = _mass_from_plates(plates, contacts, events, axes, stride_s)
     if mass is None:
-        raise UserError(f"{rec.source}: no body mass in the file and the plates do not cover a whole step of both "
+        raise InputError(f"{rec.source}: no body mass in the file and the plates do not cover a whole step of both "
                         "feet; give --mass KG")
     if height is None:
-        raise UserError(f"{rec.source}: no body height in the file; give --height M")
+        raise InputError(f"{rec.source}: no body height in the file; give --height M")
     grf = None
     if contacts:
         tq = stride_s[0] + np.arange(0.0, 100.0 + 1e-9, STEP_PCT) / 100.0 * (stride_s[1] - stride_s[0])
@@ -469,7 +469,7 @@ def build_trial_from_opensim(*, ik_path, id_path=None, grf_path=None, external_l
         plates = {p.name: p for p in osf.read_grf(grf_path)}
         contacts = [c for p in plates.values() for c in ev.plate_contacts(p, 1)]
         if not contacts:
-            raise UserError(f"{grf_path}: no force ever exceeds {ev.CONTACT_THRESHOLD_N:g} N vertically; "
+            raise InputError(f"{grf_path}: no force ever exceeds {ev.CONTACT_THRESHOLD_N:g} N vertically; "
                             "check the file's units and columns")
         if external_loads_path is not None:
             sources.append(str(external_loads_path))
@@ -490,9 +490,9 @@ def build_trial_from_opensim(*, ik_path, id_path=None, grf_path=None, external_l
     if mass is None and contacts:
         mass, m_from = _mass_from_plates(plates, contacts, events, OPENSIM_AXES, stride_s)
     if mass is None:
-        raise UserError(f"{ik_path}: OpenSim files do not state the body mass; give --mass KG")
+        raise InputError(f"{ik_path}: OpenSim files do not state the body mass; give --mass KG")
     if height is None:
-        raise UserError(f"{ik_path}: OpenSim files do not state the body height; give --height M")
+        raise InputError(f"{ik_path}: OpenSim files do not state the body height; give --height M")
     grf = None
     if plates:
         p0 = next(iter(plates.values()))
@@ -513,7 +513,7 @@ def build_trial_from_opensim(*, ik_path, id_path=None, grf_path=None, external_l
 
 def _covers(time_s, stride_s, path, what):
     if time_s[0] > stride_s[0] + 1e-6 or time_s[-1] < stride_s[1] - 1e-6:
-        raise UserError(f"{path}: the {what} file covers {time_s[0]:.3f}-{time_s[-1]:.3f} s, not the stride "
+        raise InputError(f"{path}: the {what} file covers {time_s[0]:.3f}-{time_s[-1]:.3f} s, not the stride "
                         f"{stride_s[0]:.3f}-{stride_s[1]:.3f} s; give a file that covers the whole stride")
 
 
@@ -521,7 +521,7 @@ def _contacts_from_external_loads(contacts, mapping, path):
     out = []
     for c in contacts:
         if c.plate not in mapping:
-            raise UserError(f"{path}: no ExternalForce has force_identifier {c.plate}; "
+            raise InputError(f"{path}: no ExternalForce has force_identifier {c.plate}; "
                             f"add one (identifiers in the file: {', '.join(mapping)})")
         out.append(ev.with_side(c, mapping[c.plate], f"{path} applies {c.plate} to the {mapping[c.plate]} foot"))
     return out

@@ -6,7 +6,7 @@ import re
 
 import numpy as np
 
-from gaitladder.errors import UserError
+from gaitladder.errors import InputError
 from gaitladder.frozen import FrozenMap
 from gaitladder.reference.trial.recording import ForcePlate, LabEvent, LabRecording
 
@@ -34,13 +34,13 @@ def read_c3d_recording(path) -> LabRecording:
     try:
         import ezc3d
     except ImportError:
-        raise UserError("reading C3D needs the ezc3d package; pip install ezc3d (or export the trial to TRC)") from None
+        raise InputError("reading C3D needs the ezc3d package; pip install ezc3d (or export the trial to TRC)") from None
     if not os.path.isfile(path):
-        raise UserError(f"cannot read trial file {path}: no such file; check the path")
+        raise InputError(f"cannot read trial file {path}: no such file; check the path")
     try:
         c = ezc3d.c3d(str(path), extract_forceplat_data=True)
     except Exception as exc:  # ezc3d raises plain RuntimeError for bad files
-        raise UserError(f"{path}: not a readable C3D file ({exc}); check the file") from None
+        raise InputError(f"{path}: not a readable C3D file ({exc}); check the file") from None
     par = c["parameters"]
     pt = par["POINT"]
     labels = [str(s).strip() for s in _value(pt, "LABELS")]
@@ -48,7 +48,7 @@ def read_c3d_recording(path) -> LabRecording:
     units = _value(pt, "UNITS") or ["mm"]
     scale = _LENGTH_M.get(str(units[0]).strip().lower())
     if scale is None:
-        raise UserError(f"{path}: POINT:UNITS is {units[0]!r}; expected mm, cm or m")
+        raise InputError(f"{path}: POINT:UNITS is {units[0]!r}; expected mm, cm or m")
     pts = np.asarray(c["data"]["points"][:3], dtype=float)
     resid = c["data"].get("meta_points", {}).get("residuals")
     if resid is not None:

@@ -7,6 +7,7 @@ behind it).
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -137,8 +138,7 @@ def assign_contacts_by_kinematics(contacts, reach, time_s):
 
 def with_side(c, side, how):
     """A copy of contact ``c`` given to ``side`` for the reason ``how``."""
-    return PlateContact(plate=c.plate, on_s=c.on_s, off_s=c.off_s, on_inside=c.on_inside, off_inside=c.off_inside,
-                        side=side, how=how, floor_n=c.floor_n)
+    return dataclasses.replace(c, side=side, how=how)
 
 
 def contact_events(contacts):

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from gaitladder.errors import UserError
+from gaitladder.errors import InputError
 
 HIP_METHODS = ("harrington2007", "bell1990")
 
@@ -48,7 +48,7 @@ def hip_joint_centres(r_asis, l_asis, mid_psis, *, method: str = "harrington2007
     (right, left) : ndarray, shape (N, 3), m
     """
     if method not in HIP_METHODS:
-        raise UserError(f"unknown hip joint centre method {method!r}; choose {' or '.join(HIP_METHODS)}")
+        raise InputError(f"unknown hip joint centre method {method!r}; choose {' or '.join(HIP_METHODS)}")
     origin, x, y, z = pelvis_frame(r_asis, l_asis, mid_psis)
     pw_mm = 1000.0 * float(np.nanmedian(np.linalg.norm(r_asis - l_asis, axis=1)))
     pd_mm = 1000.0 * float(np.nanmedian(np.sum((origin - mid_psis) * x, axis=1)))

@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 
-from gaitladder.errors import UserError
+from gaitladder.errors import InputError
 
 #: Winter's correction of the design cut-off for a filter applied twice (forward and back).
 TWO_PASS_CUTOFF_CORRECTION = (2.0 ** 0.5 - 1.0) ** 0.25
@@ -15,11 +15,11 @@ _PAD = 9  # scipy's filtfilt default for a 2nd-order filter: 3 * max(len(a), len
 def _coefficients(rate_hz: float, cutoff_hz: float):
     """2nd-order digital Butterworth (bilinear transform) whose two passes are -3 dB at ``cutoff_hz``."""
     if not (cutoff_hz > 0 and math.isfinite(cutoff_hz)) or not cutoff_hz < 0.5 * rate_hz:
-        raise UserError(f"filter cut-off {cutoff_hz!r} Hz must be > 0 and below the Nyquist frequency "
+        raise InputError(f"filter cut-off {cutoff_hz!r} Hz must be > 0 and below the Nyquist frequency "
                         f"{0.5 * rate_hz:.1f} Hz; lower --cutoff")
     k = math.tan(math.pi * cutoff_hz / rate_hz) / TWO_PASS_CUTOFF_CORRECTION
     if k > 1e3:
-        raise UserError(f"filter cut-off {cutoff_hz} Hz is too close to the Nyquist frequency; lower --cutoff")
+        raise InputError(f"filter cut-off {cutoff_hz} Hz is too close to the Nyquist frequency; lower --cutoff")
     norm = 1.0 / (1.0 + math.sqrt(2.0) * k + k * k)
     b = np.array([k * k, 2 * k * k, k * k]) * norm
     a = np.array([1.0, 2.0 * (k * k - 1.0) * norm, (1.0 - math.sqrt(2.0) * k + k * k) * norm])
@@ -48,7 +48,7 @@ def zero_lag_lowpass(values, *, rate_hz: float, cutoff_hz: float) -> np.ndarray:
     shape = x.shape
     x = x.reshape(shape[0], -1)
     if shape[0] <= _PAD:
-        raise UserError(f"{shape[0]} samples are too few to filter; give a longer record")
+        raise InputError(f"{shape[0]} samples are too few to filter; give a longer record")
     b, a = _coefficients(rate_hz, cutoff_hz)
     zi = np.linalg.solve(np.array([[1.0 + a[1], -1.0], [a[2], 1.0]]), b[1:] - a[1:] * b[0])
     ext = np.concatenate([2 * x[:1] - x[_PAD:0:-1], x, 2 * x[-1:] - x[-2:-_PAD - 2:-1]])

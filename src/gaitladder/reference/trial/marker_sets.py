@@ -4,7 +4,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 import json
 
-from gaitladder.errors import UserError
+from gaitladder.errors import InputError
 from gaitladder.frozen import FrozenMap
 
 #: Roles of each side ("right_" / "left_" prefix) and of the trunk; the optional ones may be missing.
@@ -60,16 +60,16 @@ def read_marker_map(path) -> dict:
         with open(path, encoding="utf-8") as fh:
             data = json.load(fh)
     except OSError as exc:
-        raise UserError(f"cannot read marker map {path}: {exc.strerror}; check the path") from None
+        raise InputError(f"cannot read marker map {path}: {exc.strerror}; check the path") from None
     except json.JSONDecodeError as exc:
-        raise UserError(f"marker map {path} is not JSON ({exc.msg} at line {exc.lineno}); "
+        raise InputError(f"marker map {path} is not JSON ({exc.msg} at line {exc.lineno}); "
                         'write an object such as {"right_heel": "RHEE"}') from None
     known = {f"{s}_{r}" for s in ("right", "left") for r in SIDE_ROLES} | set(TRUNK_ROLES)
     if not isinstance(data, dict) or not all(isinstance(v, str) for v in data.values()):
-        raise UserError(f"marker map {path} must be an object of role -> label; e.g. {{\"right_heel\": \"RHEE\"}}")
+        raise InputError(f"marker map {path} must be an object of role -> label; e.g. {{\"right_heel\": \"RHEE\"}}")
     bad = sorted(set(data) - known)
     if bad:
-        raise UserError(f"marker map {path} has unknown role(s) {', '.join(bad)}; roles: {', '.join(sorted(known))}")
+        raise InputError(f"marker map {path} has unknown role(s) {', '.join(bad)}; roles: {', '.join(sorted(known))}")
     return data
 
 
@@ -77,7 +77,7 @@ def choose_marker_set(labels, *, marker_map: dict | None = None) -> MarkerSet:
     """The preset that names most of ``labels``, with ``marker_map`` (role -> label) entries overriding it.
 
     Required roles (both sides) must all resolve to a label present in the file:
-    otherwise :class:`UserError` names the role, lists the file's labels and shows
+    otherwise :class:`InputError` names the role, lists the file's labels and shows
     the JSON line to add.
     """
     present = set(labels)
@@ -87,7 +87,7 @@ def choose_marker_set(labels, *, marker_map: dict | None = None) -> MarkerSet:
     preset = best if scores[best] else "none"
     for role, label in (marker_map or {}).items():
         if label not in present:
-            raise UserError(f"--marker-map gives {role} = {label!r}, which is not in the file; "
+            raise InputError(f"--marker-map gives {role} = {label!r}, which is not in the file; "
                             f"labels: {', '.join(sorted(present))}")
         chosen[role] = label
     if marker_map:
@@ -104,5 +104,5 @@ def choose_marker_set(labels, *, marker_map: dict | None = None) -> MarkerSet:
 def missing_role(role: str, labels, *, also: str = "") -> None:
     """Raise the error for a role without a marker: names it, lists the labels, shows the line to add."""
     listed = ", ".join(sorted(labels)) or "(none)"
-    raise UserError(f"no marker for role {role}{' ' + also if also else ''} (labels in the file: {listed}); "
+    raise InputError(f"no marker for role {role}{' ' + also if also else ''} (labels in the file: {listed}); "
                     f"add it to a --marker-map JSON file, e.g. {{\"{role}\": \"<label>\"}}")

@@ -7,7 +7,7 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 
-from gaitladder.errors import UserError
+from gaitladder.errors import InputError
 from gaitladder.reference.trial.recording import ForcePlate
 
 #: Gait-table angle column -> (OpenSim coordinate of the right leg, sign from the coordinate to the clinical angle).
@@ -25,15 +25,15 @@ def side_name(name: str, side: str) -> str:
 
 
 def read_storage(path):
-    """An OpenSim .mot/.sto table: (header dict, column labels, data (T, C)). Raises UserError."""
+    """An OpenSim .mot/.sto table: (header dict, column labels, data (T, C)). Raises InputError."""
     if not os.path.isfile(path):
-        raise UserError(f"cannot read OpenSim file {path}: no such file; check the path")
+        raise InputError(f"cannot read OpenSim file {path}: no such file; check the path")
     with open(path, encoding="utf-8-sig") as fh:
         lines = fh.read().splitlines()
     try:
         end = next(i for i, line in enumerate(lines) if line.strip().lower() == "endheader")
     except StopIteration:
-        raise UserError(f"{path}: no 'endheader' line; give an OpenSim .mot or .sto file") from None
+        raise InputError(f"{path}: no 'endheader' line; give an OpenSim .mot or .sto file") from None
     header = {}
     for line in lines[:end]:
         if "=" in line:
@@ -44,11 +44,11 @@ def read_storage(path):
     try:
         data = np.array([[float(v) for v in line.split()] for line in lines[end + 2:] if line.strip()])
     except ValueError as exc:
-        raise UserError(f"{path}: a value is not a number ({exc}); check the file") from None
+        raise InputError(f"{path}: a value is not a number ({exc}); check the file") from None
     if data.ndim != 2 or data.shape[0] < 2 or data.shape[1] != len(labels):
-        raise UserError(f"{path}: expected rows of {len(labels)} numbers under the column labels; check the file")
+        raise InputError(f"{path}: expected rows of {len(labels)} numbers under the column labels; check the file")
     if labels[0].lower() != "time":
-        raise UserError(f"{path}: the first column is {labels[0]!r}, not time; give an OpenSim .mot or .sto file")
+        raise InputError(f"{path}: the first column is {labels[0]!r}, not time; give an OpenSim .mot or .sto file")
     return header, labels, data
 
 
@@ -70,7 +70,7 @@ def read_ik(path):
     for side in ("right", "left"):
         for coord, _ in COORDINATES.values():
             if side_name(coord, side) not in cols:
-                raise UserError(f"{path}: no coordinate {side_name(coord, side)}; give the IK output of a model "
+                raise InputError(f"{path}: no coordinate {side_name(coord, side)}; give the IK output of a model "
                                 f"with {', '.join(side_name(c, side) for c, _ in COORDINATES.values())}")
     out = {lab: v * scale for lab, v in cols.items() if lab != "time" and not lab.endswith(("_tx", "_ty", "_tz"))}
     out.update({lab: v for lab, v in cols.items() if lab.endswith(("_tx", "_ty", "_tz"))})
@@ -82,7 +82,7 @@ def read_id(path):
     _, labels, data = read_storage(path)
     missing = [m for m, _ in MOMENTS.values() if m not in labels]
     if missing:
-        raise UserError(f"{path}: no column(s) {', '.join(missing)}; give OpenSim's inverse-dynamics output")
+        raise InputError(f"{path}: no column(s) {', '.join(missing)}; give OpenSim's inverse-dynamics output")
     return data[:, 0], {lab: data[:, k] for k, lab in enumerate(labels) if k}
 
 
@@ -100,14 +100,14 @@ def read_grf(path) -> tuple:
             stem = lab[:-len("vx")]  # e.g. "1_ground_force_"
             need = [stem + s for s in ("vx", "vy", "vz", "px", "py", "pz")]
             if not all(n in col for n in need):
-                raise UserError(f"{path}: force {stem}v has no {', '.join(n for n in need if n not in col)}; "
+                raise InputError(f"{path}: force {stem}v has no {', '.join(n for n in need if n not in col)}; "
                                 "give each force's v{x,y,z} and p{x,y,z} columns")
             force = np.column_stack([col[n] for n in need[:3]])
             point = np.column_stack([col[n] for n in need[3:]])
             point = np.where(np.abs(force[:, [1]]) > 1.0, point, np.nan)
             plates.append(ForcePlate(name=stem + "v", time_s=col["time"], force_n=force, cop_m=point))
     if not plates:
-        raise UserError(f"{path}: no '*force_vx' columns; give OpenSim's ground-reaction .mot "
+        raise InputError(f"{path}: no '*force_vx' columns; give OpenSim's ground-reaction .mot "
                         "(ground_force_vx, ground_force_vy, ...)")
     return tuple(plates)
 
@@ -117,7 +117,7 @@ def read_external_loads(path) -> dict:
     try:
         root = ET.parse(path).getroot()
     except (OSError, ET.ParseError) as exc:
-        raise UserError(f"cannot read ExternalLoads file {path} ({exc}); give OpenSim's ExternalLoads XML") from None
+        raise InputError(f"cannot read ExternalLoads file {path} ({exc}); give OpenSim's ExternalLoads XML") from None
     out = {}
     for ef in root.iter("ExternalForce"):
         body = (ef.findtext("applied_to_body") or "").strip()
@@ -125,5 +125,5 @@ def read_external_loads(path) -> dict:
         if body.endswith("_r") or body.endswith("_l"):
             out[ident] = "right" if body.endswith("_r") else "left"
     if not out:
-        raise UserError(f"{path}: no ExternalForce applied to a right or left body (e.g. calcn_r); check the file")
+        raise InputError(f"{path}: no ExternalForce applied to a right or left body (e.g. calcn_r); check the file")
     return out

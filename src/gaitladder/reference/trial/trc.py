@@ -5,7 +5,7 @@ import os
 
 import numpy as np
 
-from gaitladder.errors import UserError
+from gaitladder.errors import InputError
 from gaitladder.frozen import FrozenMap
 from gaitladder.reference.trial.recording import LabRecording
 
@@ -15,16 +15,16 @@ _LENGTH_M = {"mm": 0.001, "cm": 0.01, "m": 1.0}
 def read_trc_recording(path) -> LabRecording:
     """A TRC file's markers (m, lab axes; empty cells NaN) as a :class:`LabRecording` without plates or events."""
     if not os.path.isfile(path):
-        raise UserError(f"cannot read trial file {path}: no such file; check the path")
+        raise InputError(f"cannot read trial file {path}: no such file; check the path")
     with open(path, encoding="utf-8-sig") as fh:
         lines = fh.read().splitlines()
     if len(lines) < 6:
-        raise UserError(f"{path}: too short for a TRC file (header of 5 lines, then data); check the file")
+        raise InputError(f"{path}: too short for a TRC file (header of 5 lines, then data); check the file")
     keys, values = lines[1].split("\t"), lines[2].split("\t")
     meta = {k.strip(): v.strip() for k, v in zip(keys, values)}
     scale = _LENGTH_M.get(meta.get("Units", "").lower())
     if scale is None:
-        raise UserError(f"{path}: TRC Units {meta.get('Units')!r} not understood; give mm, cm or m")
+        raise InputError(f"{path}: TRC Units {meta.get('Units')!r} not understood; give mm, cm or m")
     names = [n.strip() for n in lines[3].split("\t")[2:] if n.strip()]
     rows = []
     for line in lines[5:]:
@@ -35,10 +35,10 @@ def read_trc_recording(path) -> LabRecording:
         try:
             rows.append([float(c) if c.strip() else np.nan for c in cells[:2 + 3 * len(names)]])
         except ValueError as exc:
-            raise UserError(f"{path}: a value is not a number ({exc}); check the file") from None
+            raise InputError(f"{path}: a value is not a number ({exc}); check the file") from None
     data = np.asarray(rows)
     if data.shape[0] < 2:
-        raise UserError(f"{path}: TRC file has fewer than 2 frames; give a walking trial")
+        raise InputError(f"{path}: TRC file has fewer than 2 frames; give a walking trial")
     time = data[:, 1] - data[0, 1]
     markers = {n: data[:, 2 + 3 * k: 5 + 3 * k] * scale for k, n in enumerate(names)}
     return LabRecording(source=str(path), time_s=time, markers_m=FrozenMap(markers))
