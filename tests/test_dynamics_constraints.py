@@ -363,3 +363,22 @@ def test_newton_euler_with_the_contact_forces_needs_nothing_at_the_free_root(cas
             bad = inverse_dynamics(model, q[2:], qd[2:], qdd[2:], phase="stance", root_m=q[:2],
                                    root_acceleration_mps2=qdd[:2], external_forces_n=wrong)
             assert np.max(np.abs(bad.ground_moment_nm)) > 1.0 or np.max(np.abs(bad.moments_nm[0] - tau)) > 1.0
+
+
+def test_inverse_dynamics_cop_follows_a_moved_root():
+    """The COP of the same motion with the root joint moved by (dx, dy) (at rest) is where the same GRF line,
+    moved with the body, crosses the ground: x + dx - dy F_x / F_y (an independent line-of-action argument)."""
+    from gaitladder.dynamics.inverse import inverse_dynamics
+
+    model = build_model(1, mass_kg=80.0, height_m=1.8)
+    rng = np.random.default_rng(5)
+    n, s = 4, len(model.segment_names)
+    ang, vel, acc = (rng.normal(0.0, k, (n, s)) for k in (0.2, 1.0, 5.0))
+    pinned = inverse_dynamics(model, angles_rad=ang, velocities_rps=vel, accelerations_rps2=acc, phase="single_support")
+    dx, dy = 1.0, 0.2
+    moved = inverse_dynamics(model, angles_rad=ang, velocities_rps=vel, accelerations_rps2=acc,
+                             root_m=np.tile([dx, dy], (n, 1)), root_acceleration_mps2=np.zeros((n, 2)),
+                             phase="single_support")
+    assert np.allclose(moved.grf_n, pinned.grf_n, rtol=0, atol=1e-9)
+    expected = pinned.cop_x_m + dx - dy * pinned.grf_n[:, 0] / pinned.grf_n[:, 1]
+    assert np.allclose(moved.cop_x_m, expected, rtol=0, atol=1e-12)

@@ -54,12 +54,13 @@ class InverseDynamicsResult:
     grf_n : ndarray, shape (N, 2)
         Ground reaction force on the body (x, y), N.
     ground_moment_nm : ndarray, shape (N,)
-        Moment of the ground on the root about ``model.root_origin_m`` (N*m,
+        Moment of the ground on the root about the root joint (``model.root_origin_m``, or ``root_m``) (N*m,
         anticlockwise +). A reaction when the root is locked; the pivot
         residual when it is free.
     cop_x_m : ndarray, shape (N,)
-        Centre of pressure (m): where the GRF crosses the horizontal line
-        through the root origin, ``root_x + ground_moment / grf_y``; NaN where
+        Centre of pressure (m): where the GRF's line of action crosses the
+        ground ``y = 0``, ``x0 + (ground_moment - y0 grf_x) / grf_y`` with
+        ``(x0, y0)`` the root joint (``root_origin_m``, on the ground, or ``root_m``); NaN where
         ``|grf_y|`` is below 1e-9 of body weight.
     com_accelerations_mps2 : ndarray, shape (N, S, 2)
         Each segment's centre-of-mass acceleration (x, y), m/s^2.
@@ -255,7 +256,11 @@ def inverse_dynamics(model: ModelDescription, angles_rad, velocities_rps, accele
     bw = model.total_mass_kg * model.gravity_mps2
     with np.errstate(divide="ignore", invalid="ignore"):
         cop = np.where(np.abs(grf[:, 1]) > 1e-9 * max(bw, 1e-300), ground_moment / grf[:, 1], np.nan)
-    cop = cop + model.root_origin_m[0]
+    if root_xy is None:
+        cop = cop + model.root_origin_m[0]
+    else:  # the moment is about the root joint at (x0, y0): the GRF's line crosses y = 0 at x0 + (M - y0 F_x) / F_y
+        with np.errstate(divide="ignore", invalid="ignore"):
+            cop = cop + root_xy[:, 0] - root_xy[:, 1] * grf[:, 0] / grf[:, 1]
     seg_moments = np.column_stack([moment[nm] for nm in names])
     actuated = [i for i, s in enumerate(segs) if s.actuated]
     return InverseDynamicsResult(
