@@ -63,7 +63,8 @@ def test_subjects_of_one_model_share_structure_and_parametric_functions(number):
 
 
 def test_structure_key_separates_models_phases_and_zero_patterns():
-    keys = {structure_key(build_model(k, **PAPER), p.name) for k in (1, 2, 3, 4, 5)
+    # One name for all, so that the name alone cannot separate the keys.
+    keys = {structure_key(replace(build_model(k, **PAPER), name="same"), p.name) for k in (1, 2, 3, 4, 5)
             for p in build_model(k, **PAPER).phases}
     assert len(keys) == 7
     m3 = build_model(3, **PAPER)

@@ -83,7 +83,9 @@ def test_structure_is_equal_across_subjects_and_json_able(number):
 
 
 def test_structure_differs_between_models():
-    structures = [json.dumps(build_model(n, **SUBJECTS[0]).structure(), sort_keys=True) for n in MODEL_NUMBERS]
+    # Without the model's name, which alone would make them differ.
+    structures = [json.dumps({k: v for k, v in build_model(n, **SUBJECTS[0]).structure().items() if k != "model"},
+                             sort_keys=True) for n in MODEL_NUMBERS]
     assert len(set(structures)) == len(structures)
 
 

@@ -256,4 +256,7 @@ def test_cached_derivation_equals_a_fresh_one(tmp_path, monkeypatch):
         assert np.allclose(np.asarray(getattr(loaded, name)(*args)), np.asarray(getattr(fresh, name)(*args)),
                            rtol=0, atol=1e-12), name
     assert loaded.point_names == fresh.point_names
-    assert str(loaded.mass_matrix[0, 1]) == str(fresh.mass_matrix[0, 1])  # symbolic form derived on demand
+    # The symbolic form, derived on demand for a loaded entry, is the matrix the compiled functions evaluate.
+    import sympy as sp
+    numeric = sp.Matrix(loaded.mass_matrix).subs(dict(zip(loaded.q, q))).evalf()
+    assert np.allclose(np.array(numeric, dtype=float), np.asarray(loaded.mass_fn(q)), rtol=1e-10, atol=1e-10)
