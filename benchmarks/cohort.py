@@ -29,7 +29,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).parent))
 from _machine import machine_lines  # noqa: E402
 
-from gaitladder.fitting.collocation import FitOptions  # noqa: E402
+from gaitladder.fitting import FitOptions  # noqa: E402
 from gaitladder.study.cohort import run_cohort_dir  # noqa: E402
 from gaitladder.study.engine import dask_executor  # noqa: E402
 from gaitladder.study.manifest import read_manifest  # noqa: E402

@@ -27,7 +27,7 @@ import sys
 
 import numpy as np
 
-from gaitladder.fitting.collocation import FitOptions, default_moment_weight, fit
+from gaitladder.fitting import FitOptions, default_moment_weight, fit
 from gaitladder.reference.markers import gait_table_from_markers, read_markers, write_gait_table
 from gaitladder.model.description import build_model
 from gaitladder.reference.gait_table import OPTIONAL_COLUMNS, load_gait_table, load_winter1991, model_reference

@@ -25,7 +25,7 @@ from types import MappingProxyType
 
 import numpy as np
 
-from gaitladder.fitting.collocation import FitOptions, fit
+from gaitladder.fitting import FitOptions, fit
 from gaitladder.model.description import ModelDescription, Segment, build_model
 from gaitladder.reference.gait_table import model_reference
 from gaitladder.products.tables import fit_grf_features

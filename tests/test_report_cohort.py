@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from gaitladder.cli.main import main
-from gaitladder.fitting.collocation import FitOptions
+from gaitladder.fitting import FitOptions
 from gaitladder.products.tables import fit_grf_features
 from gaitladder.reference.gait_table import WINTER_STRIDE_TIME_S
 from gaitladder.study.cohort import run_cohort_dir, write_cohort_products

@@ -24,7 +24,7 @@ import numpy as np
 import pytest
 
 from gaitladder.errors import UserError
-from gaitladder.fitting.collocation import FitOptions
+from gaitladder.fitting import FitOptions
 from gaitladder.products.tables import SEGMENT_LABELS, JOINT_LABELS, fit_grf_features, findings
 from gaitladder.reference.gait_table import WINTER_STRIDE_TIME_S
 from gaitladder.study.cohort import collect, run_cohort
@@ -143,7 +143,7 @@ def test_process_pool_gives_the_serial_fits_bit_for_bit(specs, serial):
 
 def test_a_fit_does_not_depend_on_what_ran_before_it_in_the_process(specs):
     """A task in a fresh process and the same task after other fits in this one (process-wide caches filled) agree."""
-    from gaitladder.fitting.collocation import fit
+    from gaitladder.fitting import fit
     from gaitladder.model.description import build_model
     from gaitladder.reference.gait_table import model_reference
     spec = next(s for s in specs if s.subject_id == "s03")

@@ -50,7 +50,7 @@ def _cohort_arguments(p):
                            "and the cohort's Table 1, findings and mechanisms.", arguments=_cohort_arguments,
             interrupts="raise")
 def run_cohort_command(args, ui: Ui) -> int:
-    from gaitladder.fitting.collocation import FitOptions
+    from gaitladder.fitting import FitOptions
     from gaitladder.storage.files import check_output_dir
     from gaitladder.study.cohort import check_cohort_dir, run_cohort_dir, write_cohort_products
     from gaitladder.study.engine import dask_executor

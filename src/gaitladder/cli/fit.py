@@ -54,7 +54,7 @@ def load_table(args):
 
 def fit_options(args, **more):
     """The :class:`FitOptions` of the shared options (plus ``more``)."""
-    from gaitladder.fitting.collocation import FitOptions
+    from gaitladder.fitting import FitOptions
     extra = {} if args.max_iter is None else {"max_iter": args.max_iter}
     return FitOptions(method=args.method, seed=args.seed, starts=args.starts, weighting=args.weighting, **extra,
                       **more)
@@ -77,7 +77,7 @@ def _fit_arguments(p):
 @subcommand("fit", help="Fit a model's initial state and moment nodes to track the reference kinematics.",
             arguments=_fit_arguments)
 def run_fit(args, ui: Ui) -> int:
-    from gaitladder.fitting.collocation import default_moment_weight, fit
+    from gaitladder.fitting import default_moment_weight, fit
     from gaitladder.reference.gait_table import model_reference
     from gaitladder.storage.atomic import check_output_dir
     from gaitladder.storage.fit_dir import write_fit_dir

@@ -430,17 +430,3 @@ class CollocationMethod:
     def unpack_phase0(tr, x):
         vals = tr.unpack(x)
         return vals["q0"] * Q_SCALE, vals["qd0"] * QD_SCALE, vals["qdd0"] * QDD_SCALE
-
-
-_MOVED = {"FitOptions": "options", "default_moment_weight": "options", "DEFAULT_MOMENT_WEIGHTS": "options",
-          "RESIM_TOLERANCE_DEG": "options", "MAX_INTERVALS": "options", "METHODS": "options",
-          "WEIGHTINGS": "options", "FitResult": "result", "fit": "driver", "tracking_cost": "cost",
-          "tracking_metrics": "cost", "error_scales": "cost", "point_cost_function": "cost"}
-
-
-def __getattr__(name):
-    # The fit's public names lived here before the package was split; old imports keep working.
-    if name in _MOVED:
-        import importlib
-        return getattr(importlib.import_module(f"gaitladder.fitting.{_MOVED[name]}"), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

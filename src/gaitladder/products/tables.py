@@ -1,6 +1,6 @@
 """Tables of a reproduction: Table 1 beside the paper's, the GRF mechanism features of each model, and the paper's findings checked against them.
 
-All inputs are :class:`gaitladder.fitting.collocation.FitResult` objects keyed by model
+All inputs are :class:`gaitladder.fitting.FitResult` objects keyed by model
 number; nothing here fits or plots.
 """
 from __future__ import annotations
@@ -211,7 +211,7 @@ def findings(fits: dict, *, m1_free_hip=None) -> list[Finding]:
     fe = {n: fit_grf_features(fits[n]) for n in fits}
     out = []
     if 1 in fits:
-        from gaitladder.fitting.collocation import tracking_cost
+        from gaitladder.fitting import tracking_cost
         r1 = fits[1]
         pinned = r1.moment_rms_nm["stance_hip"]
         if m1_free_hip is not None:

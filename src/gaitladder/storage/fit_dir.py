@@ -21,7 +21,7 @@ import json
 from pathlib import Path
 
 from gaitladder.errors import InputError as UserError
-from gaitladder.fitting.collocation import FitOptions, FitResult
+from gaitladder.fitting import FitOptions, FitResult
 from gaitladder.model.description import ModelDescription, build_model
 from gaitladder.storage.atomic import place_result
 from gaitladder.storage.formats import (_jsonable, initial_state_json_text, moments_csv_text, read_initial_state_json,

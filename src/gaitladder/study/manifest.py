@@ -15,7 +15,7 @@ import math
 from pathlib import Path
 
 from gaitladder.errors import UserError
-from gaitladder.fitting.collocation import FitOptions
+from gaitladder.fitting import FitOptions
 from gaitladder.study.subject import SIDES, TRIAL_SUFFIXES, SubjectSpec
 
 REQUIRED = ("subject_id", "trial")

@@ -15,7 +15,7 @@ import time
 from typing import Callable
 
 from gaitladder.errors import UserError
-from gaitladder.fitting.collocation import FitOptions, fit
+from gaitladder.fitting import FitOptions, fit
 from gaitladder.storage.atomic import (discard, failed_path, holds_good_result, make_temp_dir, move_dir_into_place,
                                        usual_permissions)
 from gaitladder.storage.formats import _jsonable

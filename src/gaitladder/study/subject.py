@@ -19,7 +19,7 @@ import time
 from pathlib import Path
 
 from gaitladder.errors import UserError
-from gaitladder.fitting.collocation import FitOptions, FitResult, fit
+from gaitladder.fitting import FitOptions, FitResult, fit
 from gaitladder.model.description import MODEL_NUMBERS, build_model
 from gaitladder.reference.gait_table import TIMINGS, GaitTable, load_gait_table, model_reference, parse_gait_table
 
