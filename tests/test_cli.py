@@ -17,9 +17,9 @@ from gaitladder.dynamics.actuation import MomentSchedule, node_times
 from gaitladder.cli.main import main
 from gaitladder.dynamics.lagrange import derive
 from gaitladder.errors import UserError
-from gaitladder.storage.files import (atomic_write_dir, atomic_write_text, read_initial_state_json, read_moments_csv,
-                           read_trajectory_csv, trajectory_columns, trajectory_rows, trajectory_table,
-                           write_initial_state_json, write_moments_csv)
+from gaitladder.storage.atomic import atomic_write_dir, atomic_write_text
+from gaitladder.storage.formats import (read_initial_state_json, read_moments_csv, read_trajectory_csv, trajectory_columns,
+                                       trajectory_rows, trajectory_table, write_initial_state_json, write_moments_csv)
 from gaitladder.model.description import build_model
 from gaitladder.reference.gait_table import model_reference
 from gaitladder.simulation.simulator import InitialState, simulate

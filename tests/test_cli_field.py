@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 from gaitladder.cli.main import main
-from gaitladder.storage.files import read_trajectory_csv
+from gaitladder.storage.formats import read_trajectory_csv
 from gaitladder.reference.gait_table import load_gait_table
 
 SHARED_MARKERS = Path(__file__).resolve().parents[2] / "shared" / "data" / "winter2009_table_a1_markers.txt"

@@ -138,7 +138,7 @@ def test_fit_command_writes_a_fit_dir_that_simulate_can_rerun(tmp_path, capsys):
     code, _, err = _run(["--quiet", "simulate", "--model", "1", "--moments", str(out / "moments.csv"),
                          "--initial", str(out / "initial_state.json"), "--out", str(sim_out)], capsys)
     assert code == 0, err
-    from gaitladder.storage.files import read_trajectory_csv
+    from gaitladder.storage.formats import read_trajectory_csv
     again, fitted = read_trajectory_csv(sim_out / "trajectory.csv"), read_trajectory_csv(out / "trajectory.csv")
     for col in fitted.columns:  # the files carry deg, so the initial state reads back to within rounding
         assert np.allclose(again.columns[col], fitted.columns[col], rtol=1e-6, atol=1e-6), col

@@ -87,12 +87,6 @@ def test_failed_path_is_new_each_time(tmp_path):
     assert a != b and a.name.startswith("fit.failed-") and not b.exists()
 
 
-def test_storage_files_keeps_its_old_names():
-    from gaitladder.storage import files, formats, versions
-    assert files.atomic_write_text is atomic.atomic_write_text
-    assert files.read_moments_csv is formats.read_moments_csv and files.versions is versions.versions
-
-
 # --------------------------------------------------------------------------- fit directories
 
 @pytest.fixture(scope="module")

@@ -51,7 +51,7 @@ def _cohort_arguments(p):
             interrupts="raise")
 def run_cohort_command(args, ui: Ui) -> int:
     from gaitladder.fitting import FitOptions
-    from gaitladder.storage.files import check_output_dir
+    from gaitladder.storage.atomic import check_output_dir
     from gaitladder.study.cohort import check_cohort_dir, run_cohort_dir, write_cohort_products
     from gaitladder.study.engine import dask_executor
     from gaitladder.study.manifest import read_manifest
@@ -113,7 +113,7 @@ def _manifest_arguments(p):
 @subcommand("cohort-manifest", help="Write a cohort manifest listing a folder's trials, with mass and height read "
                                     "from each file where it has them.", arguments=_manifest_arguments)
 def run_cohort_manifest(args, ui: Ui) -> int:
-    from gaitladder.storage.files import atomic_write_text, check_output_file
+    from gaitladder.storage.atomic import atomic_write_text, check_output_file
     from gaitladder.study.manifest import manifest_from_folder
 
     out = check_output_file(args.out)

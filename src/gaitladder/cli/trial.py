@@ -69,7 +69,7 @@ def _build(args):
                           "gait-trial CSV.", arguments=_trial_arguments)
 def run_trial(args, ui: Ui) -> int:
     from gaitladder.reference.trial.format import write_trial_csv
-    from gaitladder.storage.files import check_output_file
+    from gaitladder.storage.atomic import check_output_file
 
     _check_inputs(args)
     out = check_output_file(args.out)

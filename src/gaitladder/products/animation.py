@@ -18,7 +18,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from gaitladder.errors import InputError
-from gaitladder.storage.files import atomic_path
+from gaitladder.storage.atomic import atomic_path
 from gaitladder.products.figures import model_colour, model_label
 
 GHOST_COLOUR = "0.55"

@@ -25,7 +25,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
 from gaitladder.errors import InputError
-from gaitladder.storage.files import atomic_path
+from gaitladder.storage.atomic import atomic_path
 from gaitladder.conventions import DEG_PER_RAD, joint_angles_from_segment_angles
 from gaitladder.model.description import MODEL_TITLES
 

@@ -88,7 +88,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 from scipy.signal import butter, filtfilt
 
-from gaitladder.storage.files import atomic_path
+from gaitladder.storage.atomic import atomic_path
 from gaitladder.conventions import DEG_PER_RAD, joint_angles_from_segment_angles
 
 #: Winter's correction of the design cut-off for a filter applied twice (forward and back).

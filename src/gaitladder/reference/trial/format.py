@@ -28,7 +28,7 @@ import numpy as np
 
 from gaitladder.frozen import FrozenMap
 from gaitladder.reference.gait_table import OPTIONAL_COLUMNS, REQUIRED_COLUMNS, ReferenceError, load_gait_table
-from gaitladder.storage.files import atomic_write_text
+from gaitladder.storage.atomic import atomic_write_text
 
 HEADER_NUMBERS = ("stride_time_s", "toe_off_pct", "contralateral_toe_off_pct", "contralateral_heel_strike_pct",
                   "mass_kg", "height_m", "speed_mps")

@@ -1,7 +1,7 @@
 """A figure of one GaitTrial: each leg's joint angles and each foot's GRF against percent of stride (kept apart from the reading)."""
 from __future__ import annotations
 
-from gaitladder.storage.files import atomic_path
+from gaitladder.storage.atomic import atomic_path
 
 
 def plot_trial(trial, path) -> None:
