@@ -30,11 +30,15 @@ def add_fit_options(p, *, starts_default: int) -> None:
     p.add_argument("--max-iter", type=bounded(limits.MAX_ITER, option="--max-iter"), default=None, metavar="N",
                    help="IPOPT iteration limit of each local solve (default 3000); a fit that stops at it has "
                         "not converged (exit code 3)")
-    add_timing_argument(p, help="paper: 10-50 %% of the stride onto 0.36 s (default); natural: the stride time")
+    add_timing_argument(p, default=None,
+                        help="paper: single support onto 0.36 s (the default for Winter's or a plain table); "
+                             "natural: the stride's own seconds (the default for a gait trial)")
     p.add_argument("--weighting", choices=("uniform", "progressive"), default="uniform",
                    help="progressive: later tracking errors weigh more (the paper's suggestion)")
     p.add_argument("--reference", metavar="FILE",
-                   help="your own gait table (CSV, see the README) instead of Winter's 1991 data")
+                   help="your own gait table or gait trial (CSV, see the README; 'gaitladder trial' makes one) "
+                        "instead of Winter's 1991 data; a trial's mass and height are the defaults of "
+                        "--mass/--height")
     p.add_argument("--stride-time", type=stride_seconds, metavar="S",
                    help="stride duration of --reference, s, 0.3-3 (default: a '# stride_time_s = ...' line in the "
                         "file, else Winter's 1.1396 s)")
@@ -50,6 +54,42 @@ def load_table(args):
                              "or drop --stride-time")
         return None
     return load_gait_table(args.reference, stride_time_s=args.stride_time)
+
+
+def timing_and_subject(args, table):
+    """(timing, said, mass kg, height m, said) of ``--timing``/``--mass``/``--height`` and the reference ``table``.
+
+    Left out, the timing is the reference's default (``natural`` for a gait trial, else ``paper``) and
+    the mass and height are a gait trial's own (its header), else the paper's subject.
+    """
+    import math
+    from gaitladder.reference.gait_table import default_timing
+    if args.timing is None:
+        timing = default_timing(table)
+        timing_said = (f"{timing} (the default for a gait trial: the subject's own seconds)" if timing == "natural"
+                       else f"{timing} (the default)")
+    else:
+        timing, timing_said = args.timing, f"{args.timing} (as given)"
+    header = table.header if table is not None else None
+    own = {}
+    if header is not None:
+        own = {k: v for k, v in (("mass", header.mass_kg), ("height", header.height_m)) if math.isfinite(v)}
+    if not own or (args.mass is not None and args.height is not None):
+        mass, height, said = subject(args)
+        return timing, timing_said, mass, height, said
+    given = {"mass": args.mass, "height": args.height}
+    parts = []
+    for k, unit, what in (("mass", "kg", header.mass_from), ("height", "m", header.height_from)):
+        if given[k] is not None:
+            parts.append(f"{k} as given")
+        elif k in own:
+            given[k] = own[k]
+            parts.append(f"{k} from the trial file" + (f" ({what})" if what else ""))
+    args_like = argparse.Namespace(mass=given["mass"], height=given["height"])
+    mass, height, said = subject(args_like)
+    if given["mass"] is None or given["height"] is None:
+        parts.append(said)
+    return timing, timing_said, mass, height, "; ".join(parts)
 
 
 def fit_options(args, **more):
@@ -82,17 +122,20 @@ def run_fit(args, ui: Ui) -> int:
     from gaitladder.storage.atomic import check_output_dir
     from gaitladder.storage.fit_dir import write_fit_dir
 
-    model = build_subject_model(args)
+    from gaitladder.model.description import build_model
+    table = load_table(args)
+    timing, timing_said, mass, height, said = timing_and_subject(args, table)
+    model = build_model(args.model, mass_kg=mass, height_m=height)
     phase = check_phase(model, args.phase)
     out = check_output_dir(args.out)
-    table = load_table(args)
-    weight = default_moment_weight(model) if args.moment_weight is None else args.moment_weight
+    ref = model_reference(model, table=table, timing=timing)
+    weight = default_moment_weight(model, ref) if args.moment_weight is None else args.moment_weight
     opts = fit_options(args, n_nodes=args.nodes, moment_weight=weight)
-    ref = model_reference(model, table=table, timing=args.timing)
-    ui.note(f"fitting {model.name} to {ref.source} (timing {args.timing}: {ref.duration_s:g} s), method "
+    ui.note(f"subject {mass:g} kg, {height:g} m ({said})")
+    ui.note(f"fitting {model.name} to {ref.source} (timing {timing_said}: {ref.duration_s:g} s), method "
             f"{args.method}, {args.starts} start(s), seed {args.seed}, moment weight {weight:g}")
     result = fit(model, ref, options=opts, phase=phase, progress=ui.progress)
-    written = write_fit_dir(result, out, extra={"subject": subject(args)[2]})
+    written = write_fit_dir(result, out, extra={"subject": said})
     for w in result.warnings:
         ui.warn(w)
     if ref.moments_source == "inverse dynamics":

@@ -224,9 +224,9 @@ def add_subject_arguments(p: argparse.ArgumentParser) -> None:
                    help=f"body height, m, {limits.BODY_HEIGHT_M.text()} (default: the paper's 1.8 m)")
 
 
-def add_timing_argument(p: argparse.ArgumentParser, *, help: str) -> None:
-    """``--timing paper|natural`` (default paper)."""
-    p.add_argument("--timing", choices=("paper", "natural"), default="paper", help=help)
+def add_timing_argument(p: argparse.ArgumentParser, *, help: str, default: str | None = "paper") -> None:
+    """``--timing paper|natural`` (default ``default``; None: decided from the reference later)."""
+    p.add_argument("--timing", choices=("paper", "natural"), default=default, help=help)
 
 
 def add_out_argument(p: argparse.ArgumentParser, *, kind: str, help: str) -> None:

@@ -1,9 +1,8 @@
 """``gaitladder reproduce``: fit Models 1-5 and write the paper's Table 1, Figures 3-5, the mechanisms and the findings."""
 from __future__ import annotations
 
-from gaitladder.cli.fit import add_fit_options, load_table
-from gaitladder.cli.registry import (EXIT_NOT_CONVERGED, EXIT_OK, Ui, add_out_argument, model_list, subcommand,
-                                     subject)
+from gaitladder.cli.fit import add_fit_options, load_table, timing_and_subject
+from gaitladder.cli.registry import EXIT_NOT_CONVERGED, EXIT_OK, Ui, add_out_argument, model_list, subcommand
 
 
 def _reproduce_arguments(p):
@@ -21,14 +20,14 @@ def run_reproduce(args, ui: Ui) -> int:
     from gaitladder.study.reproduce import reproduce
 
     models = model_list(args.models)
-    mass, height, said = subject(args)
     out = check_output_dir(args.out)
     table = load_table(args)
+    timing, timing_said, mass, height, said = timing_and_subject(args, table)
     ui.note(f"reproducing McGrath, Howard & Baker (2015) for models {', '.join(map(str, models))}: subject "
-            f"{mass:g} kg, {height:g} m ({said}), timing {args.timing}, {args.starts} start(s), seed {args.seed}")
-    result = reproduce(out, seed=args.seed, starts=args.starts, timing=args.timing, method=args.method,
+            f"{mass:g} kg, {height:g} m ({said}), timing {timing_said}, {args.starts} start(s), seed {args.seed}")
+    result = reproduce(out, seed=args.seed, starts=args.starts, timing=timing, method=args.method,
                        models=models, table=table, mass_kg=mass, height_m=height, progress=ui.progress,
-                       max_iter=args.max_iter)
+                       max_iter=args.max_iter, subject_said=said)
     for n, r in result.fits.items():
         for w in r.warnings:
             ui.warn(f"model {n}: {w}")

@@ -64,7 +64,7 @@ def fit(model: ModelDescription, reference: ModelReference, *, options: FitOptio
     """
     opts = options or FitOptions()
     if opts.moment_weight is None:
-        opts = replace(opts, moment_weight=default_moment_weight(model))
+        opts = replace(opts, moment_weight=default_moment_weight(model, reference))
     if reference.model.segment_names != model.segment_names:
         raise ValueError(f"reference is for {reference.model.name}, not {model.name}")
     phases = (phase,) if phase else phase_sequence(model)

@@ -12,7 +12,16 @@ MAX_INTERVALS = 240
 RESIM_TOLERANCE_DEG = 0.1
 """Largest allowed angle deviation (deg) between the optimiser's trajectory and its re-simulation."""
 DEFAULT_MOMENT_WEIGHTS = {"model1": 1.0e6, "model2": 1.0, "model3": 1.0, "model4": 1.0, "model5": 1.0}
-"""Per-model moment weights used by ``reproduce`` and ``fit`` (from ``benchmarks/moment_weight_sweep.py``)."""
+"""Per-model moment weights used by ``reproduce`` and ``fit`` on Winter's reference (from
+``benchmarks/moment_weight_sweep.py``)."""
+WINTER_ONLY_MOMENT_WEIGHTS = ("model1",)
+"""Models whose swept weight holds the moments at Winter's mean and so applies to Winter's reference only.
+
+Model 1's 1e6 holds its hip moment at Winter's, because the paper found that Winter's mean hip
+moment is the one Model 1's kinematics need (it keeps the HAT vertical). A subject's hip moment
+(inverse dynamics of the lab's segments, or the model's own of a non-vertical trunk) is not
+what the model's kinematics need, so held at it Model 1 does not track (12 deg RMS on a lab
+trial); on any other reference these models take the ordinary weight, 1.0."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -86,6 +95,16 @@ class FitOptions:
             raise ValueError("weights must be >= 0")
 
 
-def default_moment_weight(model: ModelDescription) -> float:
-    """The moment weight chosen for a paper model by the sweep; 1.0 for a user's own description."""
+def default_moment_weight(model: ModelDescription, reference=None) -> float:
+    """The moment weight chosen for a paper model by the sweep; 1.0 for a user's own description.
+
+    Parameters
+    ----------
+    model : ModelDescription
+    reference : ModelReference, optional
+        The reference of the fit; when it is not Winter's 1991 table, a model of
+        :data:`WINTER_ONLY_MOMENT_WEIGHTS` takes the ordinary weight 1.0. None: Winter's.
+    """
+    if reference is not None and not reference.is_winter and model.name in WINTER_ONLY_MOMENT_WEIGHTS:
+        return 1.0
     return DEFAULT_MOMENT_WEIGHTS.get(model.name, 1.0)

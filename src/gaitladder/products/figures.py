@@ -85,9 +85,31 @@ def _check_fits(fits: Mapping) -> list:
 
 
 def timing_note(reference) -> str:
-    """One line saying how time maps onto the stride (every figure says which timing it uses)."""
-    return (f"timing: {reference.timing} — single support {reference.percent_start:g}–{reference.percent_end:g} % "
+    """How time maps onto the stride (every figure says which timing it uses); for a subject's reference also
+    who it is, the lab files, where the window came from and where the mass and height came from."""
+    line = (f"timing: {reference.timing} — single support {reference.percent_start:g}–{reference.percent_end:g} % "
             f"of stride mapped onto {reference.duration_s:.3g} s; reference: {reference.source}")
+    if getattr(reference, "is_winter", True) or getattr(reference, "header", None) is None:
+        return line
+    h = reference.header
+    line = (f"subject {reference.subject}: timing {reference.timing} — single support "
+            f"{reference.percent_start:.1f}–{reference.percent_end:.1f} % of stride (the trial's own events) "
+            f"mapped onto {reference.duration_s:.3g} s")
+    files = ", ".join(Path(f).name for f in h.sources) or Path(reference.source).name
+    said = []
+    for what, v, unit, src in (("mass", h.mass_kg, "kg", h.mass_from), ("height", h.height_m, "m", h.height_from)):
+        if np.isfinite(v):
+            said.append(f"{what} {v:.4g} {unit}" + (f" ({_short(src)})" if src else ""))
+    return line + f"\nfiles: {files}; " + "; ".join(said)
+
+
+def _short(text: str, n: int = 60) -> str:
+    return text if len(text) <= n else text[:n - 1] + "…"
+
+
+def _ref_name(reference) -> str:
+    """How a reference is named in legends: Winter's, or the subject's."""
+    return "Winter" if getattr(reference, "is_winter", True) else getattr(reference, "subject", "reference")
 
 
 def _percent_axis(ax, reference, *, label: bool):
@@ -130,11 +152,13 @@ def _finish_axes(ax, *, title, ylabel, reference, xlabel=True):
     _percent_axis(ax, reference, label=True)
 
 
-def _legend(fig, numbers, *, sd_shown: bool, extra=(), heel_rise: bool = True):
+def _legend(fig, numbers, *, sd_shown: bool, extra=(), heel_rise: bool = True, reference=None):
     handles = [Line2D([], [], color=model_colour(n), lw=1.8, label=model_label(n)) for n in numbers]
-    handles.append(Line2D([], [], color=REFERENCE_COLOUR, lw=1.6, label="Winter (1991) mean"))
+    name = "Winter" if reference is None else _ref_name(reference)
+    handles.append(Line2D([], [], color=REFERENCE_COLOUR, lw=1.6,
+                          label="Winter (1991) mean" if name == "Winter" else f"{name} (reference)"))
     if sd_shown:
-        handles.append(Patch(color=SD_COLOUR, label="Winter ±1 SD (only where known)"))
+        handles.append(Patch(color=SD_COLOUR, label=f"{name} ±1 SD (only where known)"))
     handles += list(extra)
     if heel_rise:
         handles.append(Line2D([], [], marker="^", color="0.4", mec="black", mew=0.5, ls="none", label="heel rise"))
@@ -254,9 +278,12 @@ def build_figure3(fits: Mapping, *, dpi: float = 110) -> Figure:
                 _heel_rise_marker(ax, result, y, model_colour(number))
             owner = next((ref for _, _, ref in items if _has(ref, name)), None)
             if name == "hat":
-                # The paper's reference HAT is vertical by assumption: Winter gives no trunk angle.
-                ax.plot(ref0.t_s, np.zeros_like(ref0.t_s), color=REFERENCE_COLOUR, lw=2.2, zorder=1.5)
-                title = "HAT (reference: vertical, assumed)"
+                # The paper's reference HAT is vertical by assumption: Winter gives no trunk angle. A trial's
+                # measured trunk is the HAT's reference where it has one.
+                measured = owner is not None and owner.hat_source.startswith("the measured trunk")
+                ax.plot(ref0.t_s, _segment_deg(owner, "hat") if measured else np.zeros_like(ref0.t_s),
+                        color=REFERENCE_COLOUR, lw=2.2, zorder=1.5)
+                title = "HAT (reference: measured trunk)" if measured else "HAT (reference: vertical, assumed)"
             else:
                 title = _SEGMENT_TITLES[name]
                 # M1's leg and M2's shank+foot have no panel of their own: say where they are drawn.
@@ -274,7 +301,7 @@ def build_figure3(fits: Mapping, *, dpi: float = 110) -> Figure:
                 m1 = next((ref for _, _, ref in items if _has(ref, "stance_leg")), None)
                 if m1 is not None:
                     _reference_line(ax, m1.t_s, _segment_deg(m1, "stance_leg"), None, ls="--",
-                                    label="Winter leg line (M1)")
+                                    label=f"{_ref_name(m1)} leg line (M1)")
                     leg_ref_shown = True
             _finish_axes(ax, title=title, ylabel="angle from vertical (deg)", reference=ref0)
         else:
@@ -290,9 +317,10 @@ def build_figure3(fits: Mapping, *, dpi: float = 110) -> Figure:
             sd_shown |= bool(np.any(np.isfinite(ref.joint_angle_sd_deg.get(key_name, np.nan))))
             _finish_axes(ax, title=f"{leg} {_JOINT_TITLES[name]}", ylabel=f"{_JOINT_TITLES[name]} (deg)",
                          reference=ref0)
-    extra = [Line2D([], [], color=REFERENCE_COLOUR, ls="--", lw=1.6, label="Winter ankle–hip line (M1 leg)")] \
-        if leg_ref_shown else []
-    _legend(fig, [n for n, _, _ in items], sd_shown=sd_shown, extra=extra, heel_rise=_any_heel_rise(items))
+    extra = [Line2D([], [], color=REFERENCE_COLOUR, ls="--", lw=1.6,
+                    label=f"{_ref_name(ref0)} ankle–hip line (M1 leg)")] if leg_ref_shown else []
+    _legend(fig, [n for n, _, _ in items], sd_shown=sd_shown, extra=extra, heel_rise=_any_heel_rise(items),
+            reference=ref0)
     return fig
 
 
@@ -348,7 +376,7 @@ def build_figure4(fits: Mapping, *, dpi: float = 110) -> Figure:
             if np.any(np.isfinite(y)):
                 _reference_line(ax, owner.t_s, y, None)
         _finish_axes(ax, title=joint.replace("_", " ") + " moment", ylabel=MOMENT_AXIS_LABEL, reference=ref0)
-    _legend(fig, [n for n, _, _ in items], sd_shown=False, heel_rise=_any_heel_rise(items))
+    _legend(fig, [n for n, _, _ in items], sd_shown=False, heel_rise=_any_heel_rise(items), reference=ref0)
     return fig
 
 
@@ -395,7 +423,7 @@ def build_figure5(fits: Mapping, *, dpi: float = 110) -> Figure:
             sd_shown |= sd is not None and bool(np.any(np.isfinite(sd)))
         title = "vertical GRF (+ up)" if component == "vertical" else "horizontal GRF (+ forward)"
         _finish_axes(ax, title=title, ylabel=f"{component} GRF (% body weight)", reference=ref0)
-    _legend(fig, [n for n, _, _ in items], sd_shown=sd_shown, heel_rise=_any_heel_rise(items))
+    _legend(fig, [n for n, _, _ in items], sd_shown=sd_shown, heel_rise=_any_heel_rise(items), reference=ref0)
     return fig
 
 

@@ -27,15 +27,21 @@ def _paper_precision_le(ours: float, paper: float) -> bool:
     return round(ours, 2) <= paper + 1e-12
 
 
-def table1_rows(fits: dict) -> list[dict]:
+def table1_rows(fits: dict, *, with_paper: bool | None = None) -> list[dict]:
     """Every entry of the paper's Table 1 with this project's value beside it.
 
     A segment held fixed throughout (the Model 3 foot) is N/A, as in the paper.
+    ``with_paper`` (default: whether the fits' reference is Winter's) sets the paper's
+    value beside each entry; the paper's numbers are RMS errors from Winter's mean, so
+    beside a subject's RMS errors they are left out (``paper`` None).
     """
+    if with_paper is None:
+        with_paper = all(getattr(r.reference, "is_winter", True) for r in fits.values())
+    empty = {"angles_deg": {}, "moments_nm": {}, "grf_bw_pct": {}}
     rows = []
     for n in sorted(fits):
         res = fits[n]
-        paper = TABLE1.get(n, {"angles_deg": {}, "moments_nm": {}, "grf_bw_pct": {}})
+        paper = TABLE1.get(n, empty) if with_paper else empty
         moving = {s for s in res.model.segment_names if _moves(res, s)}
         for seg, value in res.angle_rms_deg.items():
             if seg not in moving:
@@ -62,17 +68,26 @@ def _row(quantity, item, unit, n, ours, paper):
             "at_or_below_paper": ok}
 
 
-def table1_csv(rows: list[dict]) -> str:
-    lines = [",".join(TABLE1_COLUMNS)]
+def table1_csv(rows: list[dict], *, with_paper: bool = True) -> str:
+    """``table1.csv``; without the paper's columns (``with_paper=False``) for a subject's reference."""
+    names = TABLE1_COLUMNS if with_paper else TABLE1_COLUMNS[:5]
+    lines = [",".join(names)]
     for r in rows:
-        lines.append(",".join([r["quantity"], r["item"], r["unit"], str(r["model"]), f"{r['this_project']:.4f}",
-                               "" if r["paper"] is None else f"{r['paper']:g}",
-                               "" if r["at_or_below_paper"] is None else str(r["at_or_below_paper"]).lower()]))
+        cells = [r["quantity"], r["item"], r["unit"], str(r["model"]), f"{r['this_project']:.4f}",
+                 "" if r["paper"] is None else f"{r['paper']:g}",
+                 "" if r["at_or_below_paper"] is None else str(r["at_or_below_paper"]).lower()]
+        lines.append(",".join(cells[:len(names)]))
     return "\n".join(lines) + "\n"
 
 
-def table1_markdown(rows: list[dict], *, note: str = "") -> str:
-    """Table 1 laid out like the paper's: one row per entry, a column per model, ours / paper."""
+def table1_markdown(rows: list[dict], *, note: str = "", subject: str | None = None) -> str:
+    """Table 1 laid out like the paper's: one row per entry, a column per model, ours / paper.
+
+    With ``subject`` (a subject's reference, not Winter's) the title names the subject and each
+    cell holds this run's value alone: the paper's numbers are errors from Winter's mean.
+    """
+    if subject is not None:
+        return _subject_table1_markdown(rows, note=note, subject=subject)
     models = sorted({r["model"] for r in rows})
     keys = []
     for r in rows:
@@ -99,6 +114,22 @@ def table1_markdown(rows: list[dict], *, note: str = "") -> str:
     n_cmp = sum(r["at_or_below_paper"] is not None for r in rows)
     n_ok = sum(bool(r["at_or_below_paper"]) for r in rows)
     out += ["", f"{n_ok} of {n_cmp} entries are at or below the paper's value (compared at its two decimals)."]
+    return "\n".join(out) + "\n"
+
+
+def _subject_table1_markdown(rows: list[dict], *, note: str, subject: str) -> str:
+    models = sorted({r["model"] for r in rows})
+    keys = list(dict.fromkeys((r["quantity"], r["item"], r["unit"]) for r in rows))
+    cell = {(r["quantity"], r["item"], r["unit"], r["model"]): r for r in rows}
+    out = [f"# Table 1: RMS errors from the subject's reference ({subject})", ""]
+    if note:
+        out += [note, ""]
+    out.append("| quantity | " + " | ".join(f"Model {m}" for m in models) + " |")
+    out.append("|---|" + "---:|" * len(models))
+    for k in keys:
+        cells = [("N/A" if cell.get(k + (m,)) is None else f"{cell[k + (m,)]['this_project']:.2f}") for m in models]
+        out.append(f"| {k[1]} {k[0]} ({k[2]}) | " + " | ".join(cells) + " |")
+    out += ["", "The paper's Table 1 is of errors from Winter's mean, so it is not set beside this subject's."]
     return "\n".join(out) + "\n"
 
 
@@ -169,13 +200,17 @@ def fit_grf_features(res) -> GrfFeatures:
                         heel_rise_time_s=res.heel_rise_time_s)
 
 
-def mechanisms_csv(fits: dict, *, winter: GrfFeatures | None = None) -> str:
-    """``mechanisms.csv``: the features per model and the change each added mechanism makes (model n minus n-1)."""
+def mechanisms_csv(fits: dict, *, winter: GrfFeatures | None = None, reference_label: str = "winter") -> str:
+    """``mechanisms.csv``: the features per model and the change each added mechanism makes (model n minus n-1).
+
+    ``winter`` is the reference's own features, in the row named ``reference_label``
+    (``winter``; ``reference`` for a subject's).
+    """
     fields = list(GrfFeatures.__dataclass_fields__)
     lines = ["row," + ",".join(fields)]
     feats = {n: fit_grf_features(fits[n]) for n in sorted(fits)}
     if winter is not None:
-        lines.append("winter," + ",".join(_f(getattr(winter, f)) for f in fields))
+        lines.append(f"{reference_label}," + ",".join(_f(getattr(winter, f)) for f in fields))
     for n, fe in feats.items():
         lines.append(f"model{n}," + ",".join(_f(getattr(fe, f)) for f in fields))
     for n in feats:
@@ -202,13 +237,21 @@ class Finding:
     reproduced: bool
 
 
-def findings(fits: dict, *, m1_free_hip=None) -> list[Finding]:
+def findings(fits: dict, *, m1_free_hip=None, subject: GrfFeatures | None = None) -> list[Finding]:
     """The paper's findings checked against this run's fits.
 
     ``m1_free_hip`` is an optional Model 1 fit without the pull towards
-    Winter's moments, so finding 1 is not decided by the regulariser.
+    the reference's moments, so finding 1 is not decided by the regulariser.
+    ``subject`` is the GRF features of a subject's own reference (:func:`grf_features` of its
+    stance-foot GRF in the window): the findings are then judged against the subject's first
+    peak, midstance trough and second peak, not Winter's 111 % BW. None: the fits' reference's
+    own when it is a subject's (:func:`reference_grf_features`), else Winter's numbers.
     """
     fe = {n: fit_grf_features(fits[n]) for n in fits}
+    if subject is None:
+        subject = reference_grf_features(fits)[0]
+    # Claims are the same text for every subject (a cohort counts them by claim); numbers go in `measured`.
+    whose = "Winter's" if subject is None else "the subject's"
     out = []
     if 1 in fits:
         from gaitladder.fitting import tracking_cost
@@ -219,31 +262,45 @@ def findings(fits: dict, *, m1_free_hip=None) -> list[Finding]:
             c_free = tracking_cost(m1_free_hip.simulation, m1_free_hip.reference, options=m1_free_hip.options,
                                    with_moments=False)
             ok = c_pin <= 1.25 * c_free
-            measured = (f"with the hip moment {pinned:.3f} N*m RMS from Winter's the tracking cost is {c_pin:.4f}; "
+            measured = (f"with the hip moment {pinned:.3f} N*m RMS from {whose} the tracking cost is {c_pin:.4f}; "
                         f"left free (no pull) it is {c_free:.4f}, with the hip moment "
-                        f"{m1_free_hip.moment_rms_nm['stance_hip']:.2f} N*m RMS from Winter's -- Winter's moment "
+                        f"{m1_free_hip.moment_rms_nm['stance_hip']:.2f} N*m RMS from {whose} -- {whose} moment "
                         f"{'loses less than 25 %' if ok else 'loses more than 25 %'} of the tracking")
         else:
             ok = pinned < 1.0
-            measured = f"hip moment RMS from Winter's {pinned:.3f} N*m"
-        out.append(Finding("M1: Winter's mean hip moment is what the kinematics need (it keeps the HAT "
-                           "vertical)", "RMS ~1e-5 N*m", measured, bool(ok)))
+            measured = f"hip moment RMS from {whose} {pinned:.3f} N*m"
+        claim = ("M1: Winter's mean hip moment is what the kinematics need (it keeps the HAT vertical)"
+                 if subject is None else "M1: the subject's reference hip moment is what the kinematics need")
+        out.append(Finding(claim, "RMS ~1e-5 N*m (Winter's mean)" if subject is not None else "RMS ~1e-5 N*m",
+                           measured, bool(ok)))
+    first = WINTER_FIRST_VERTICAL_PEAK_BW_PCT if subject is None else subject.first_peak_bw_pct
     for n, quoted in ((2, "88 % BW"), (3, "94 % BW")):
         if n in fe:
             p = fe[n].first_peak_bw_pct
-            ok = p < WINTER_FIRST_VERTICAL_PEAK_BW_PCT - 5.0
+            ok = p < first - 5.0
             extra = ""
             if n == 3:
                 ok = ok and fe[n].trough_bw_pct < p - GRF_PEAK_PROMINENCE_BW_PCT
                 extra = f", midstance trough {fe[n].trough_bw_pct:.1f} % BW at {fe[n].trough_time_s:.3f} s"
-            out.append(Finding(f"M{n}: first vertical GRF peak below Winter's 111 % BW"
-                               + (" with a midstance trough" if n == 3 else ""),
-                               quoted, f"{p:.1f} % BW at {fe[n].first_peak_time_s:.3f} s{extra}", bool(ok)))
+                if subject is not None:
+                    extra += f" (the subject's {subject.trough_bw_pct:.1f} % BW at {subject.trough_time_s:.3f} s)"
+            if subject is None:
+                claim, own = f"M{n}: first vertical GRF peak below Winter's 111 % BW", ""
+            else:
+                claim = f"M{n}: first vertical GRF peak more than 5 % BW below the subject's own first peak"
+                own = f" vs the subject's {first:.1f} % BW at {subject.first_peak_time_s:.3f} s"
+            out.append(Finding(claim + (" with a midstance trough" if n == 3 else ""),
+                               quoted if subject is None else f"{quoted} vs Winter's 111 % BW",
+                               f"{p:.1f} % BW at {fe[n].first_peak_time_s:.3f} s{own}{extra}", bool(ok)))
     if fe:
         has = {n: math.isfinite(f.second_peak_bw_pct) for n, f in fe.items()}
         ok = all(has[n] == (n >= 4) for n in has)
         measured = "; ".join(f"M{n}: " + (f"{fe[n].second_peak_bw_pct:.1f} % BW at {fe[n].second_peak_time_s:.3f} s"
                                            if has[n] else "none") for n in sorted(has))
+        if subject is not None:
+            own = (f"{subject.second_peak_bw_pct:.1f} % BW at {subject.second_peak_time_s:.3f} s"
+                   if math.isfinite(subject.second_peak_bw_pct) else "none in the window")
+            measured += f" (the subject's own: {own})"
         out.append(Finding("Only the models with heel rise (M4, M5) show the second vertical GRF peak (a rise of "
                            f">= {GRF_PEAK_PROMINENCE_BW_PCT:g} % BW after the midstance trough)",
                            "M4, M5 only", measured, bool(ok)))
@@ -256,13 +313,28 @@ def findings(fits: dict, *, m1_free_hip=None) -> list[Finding]:
         stance = ("stance_ankle", "stance_knee", "stance_hip")
         a = np.mean([fits[4].moment_rms_nm[j] for j in stance])
         b = np.mean([fits[5].moment_rms_nm[j] for j in stance])
-        out.append(Finding("M5 (swing leg) brings the stance moments back near Winter's (vs M4)",
+        out.append(Finding(f"M5 (swing leg) brings the stance moments back near {whose} (vs M4)",
                            "mean stance moment RMS 23.3 -> 15.6 N*m", f"{a:.2f} -> {b:.2f} N*m", bool(b < a)))
     return out
 
 
-def findings_markdown(items: list[Finding], *, preface: str = "") -> str:
-    out = ["# Findings of McGrath, Howard & Baker (2015), checked by this run", ""]
+def reference_grf_features(fits: dict) -> tuple[GrfFeatures | None, str]:
+    """(features, name) of the fits' reference GRF when it is a subject's (not Winter's) and known in the whole
+    window; (None, "Winter's mean") otherwise, where the findings keep Winter's published numbers."""
+    if not fits:
+        return None, "Winter's mean"
+    ref = next(iter(fits.values())).reference
+    if getattr(ref, "is_winter", True) or not np.all(np.isfinite(ref.grf_bw_pct)):
+        return None, "Winter's mean"
+    return grf_features(ref.t_s, ref.grf_bw_pct), getattr(ref, "subject", "the subject")
+
+
+def findings_markdown(items: list[Finding], *, preface: str = "", subject: str | None = None) -> str:
+    """``findings.md``; with ``subject`` the title says the findings are judged against that subject."""
+    title = "# Findings of McGrath, Howard & Baker (2015), checked by this run"
+    if subject is not None:
+        title += f" against the subject's reference ({subject})"
+    out = [title, ""]
     if preface:
         out += [preface, ""]
     out += ["| finding | paper | this run | reproduced |", "|---|---|---|---|"]
@@ -274,4 +346,4 @@ def findings_markdown(items: list[Finding], *, preface: str = "") -> str:
 
 
 __all__ = ["table1_rows", "table1_csv", "table1_markdown", "GrfFeatures", "grf_features", "fit_grf_features",
-           "mechanisms_csv", "Finding", "findings", "findings_markdown", "FIRST_VERTICAL_PEAK_BW_PCT"]
+           "mechanisms_csv", "Finding", "findings", "findings_markdown", "reference_grf_features", "FIRST_VERTICAL_PEAK_BW_PCT"]

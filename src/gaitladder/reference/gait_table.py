@@ -8,13 +8,34 @@ For a model the reference is converted as the paper does:
   (:func:`gaitladder.conventions.segment_angles_from_joint_angles`); the Model 1
   leg angle is that of the ankle-to-hip line;
 * the swing leg is the same curves shifted by 50 % of the stride;
+
+A gait trial (:mod:`gaitladder.reference.trial.format`: a gait table with ``# key = value``
+header lines, held in :attr:`GaitTable.header`) is converted with the subject's own data
+instead, each choice recorded in the :class:`ModelReference`:
+
+* window (``window_source``): single support from the header's contralateral toe-off to
+  contralateral heel strike (Winter's table and a plain table keep 10 %-50 %);
+* swing leg (``swing_source``): the ``contralateral_*`` angles and moments when the table
+  has them (the other leg at the same instants), else the 50 % shift;
+* HAT (``hat_source``): where ``trunk_angle_deg`` is measured the HAT angle tracks it
+  (the HAT is the segment from the hips up, and the trunk angle is the mid-hip-centres ->
+  thorax line, :mod:`gaitladder.reference.trial.angles`). The trial's hip flexion is the
+  thigh relative to the pelvis, so the thigh's absolute angle is ``pelvis_angle_deg`` +
+  hip flexion where the pelvis angle is given (it is not the trunk: the lumbar spine
+  moves and the mid-PSIS -> mid-ASIS line carries an anatomical tilt); without it, the hip
+  flexion is taken relative to the HAT (thigh = HAT + hip flexion);
+* GRF (``grf_source``): the ``grf_*`` columns, which in a trial are the stance foot's own
+  plate (the other foot's are in ``contralateral_grf_*`` and are not used: it is off the
+  ground in single support);
 * angular velocities are the time derivative of a cubic spline through the
   stride, wrapped periodically so the window edges are interior;
 * moments into the project's convention times body mass; GRF in % body weight.
 
 Timing: ``paper`` maps single support, taken as 10 %-50 % of the stride (40 %,
 from contralateral toe-off), onto 0.36 s as the paper does; ``natural`` uses
-the table's own stride time (Winter: 1.1396 s, so 0.456 s).
+the table's own stride time (Winter: 1.1396 s, so 0.456 s). The default is
+``paper`` for Winter's and a plain table and ``natural`` (the subject's own
+seconds) for a gait trial (:func:`default_timing`).
 """
 from __future__ import annotations
 
@@ -40,6 +61,7 @@ SINGLE_SUPPORT_END_PCT = 50.0
 PAPER_DURATION_S = 0.36
 """The paper's simulated single-support duration, s."""
 TIMINGS = ("paper", "natural")
+WINTER_WINDOW = "Winter's 10-50 % (contralateral toe-off to heel strike of his mean stride)"
 
 REQUIRED_COLUMNS = ("percent_stride", "hip_flexion_deg", "knee_flexion_deg", "ankle_dorsiflexion_deg")
 OPTIONAL_COLUMNS = (
@@ -53,9 +75,12 @@ TRIAL_COLUMNS = (
     "contralateral_hip_extensor_moment_Nm_per_kg", "contralateral_knee_extensor_moment_Nm_per_kg",
     "contralateral_ankle_plantarflexor_moment_Nm_per_kg",
     "contralateral_grf_anterior_N_per_kg", "contralateral_grf_vertical_N_per_kg",
-    "cop_x_m", "contralateral_cop_x_m", "trunk_angle_deg",
+    "cop_x_m", "contralateral_cop_x_m", "trunk_angle_deg", "pelvis_angle_deg",
 )
 OPTIONAL_COLUMNS = OPTIONAL_COLUMNS + TRIAL_COLUMNS
+#: Header lines of a gait trial read into :class:`TrialHeader` (numbers; empty = unknown).
+HEADER_NUMBERS = ("stride_time_s", "toe_off_pct", "contralateral_toe_off_pct", "contralateral_heel_strike_pct",
+                  "mass_kg", "height_m", "speed_mps")
 _MOMENT_COLUMN = {"hip_flexion": "hip_extensor_moment_Nm_per_kg", "knee_flexion": "knee_extensor_moment_Nm_per_kg",
                   "ankle_dorsiflexion": "ankle_plantarflexor_moment_Nm_per_kg"}
 
@@ -66,6 +91,41 @@ def __getattr__(name):
     if name == "ReferenceError":
         return GaitTableError
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class TrialHeader:
+    """The subject's header lines of a gait trial (:mod:`gaitladder.reference.trial.format`).
+
+    Attributes
+    ----------
+    toe_off_pct, contralateral_toe_off_pct, contralateral_heel_strike_pct : float
+        The stride's events, % of the stride from the chosen side's heel strike (NaN: unknown).
+    mass_kg, height_m, speed_mps : float
+        Body mass (kg), height (m), walking speed (m/s); NaN where the file does not say.
+    mass_from, height_from : str
+        Where the mass and height came from (empty where the file does not say).
+    side : str
+        ``right`` or ``left`` (empty: not stated).
+    sources : tuple of str
+        The lab files the trial was made from.
+    """
+
+    toe_off_pct: float = math.nan
+    contralateral_toe_off_pct: float = math.nan
+    contralateral_heel_strike_pct: float = math.nan
+    mass_kg: float = math.nan
+    height_m: float = math.nan
+    speed_mps: float = math.nan
+    mass_from: str = ""
+    height_from: str = ""
+    side: str = ""
+    sources: tuple = ()
+
+    def single_support_pct(self) -> tuple[float, float] | None:
+        """(contralateral toe-off, contralateral heel strike) in % of the stride, or None if either is unknown."""
+        a, b = self.contralateral_toe_off_pct, self.contralateral_heel_strike_pct
+        return (a, b) if math.isfinite(a) and math.isfinite(b) else None
 
 
 @dataclass(frozen=True)
@@ -80,14 +140,41 @@ class GaitTable:
         ``percent_stride`` (%), angles (deg), GRF (N/kg), moments (N*m/kg); NaN = unknown.
     stride_time_s : float
         Duration of the stride, s.
+    header : TrialHeader or None
+        A gait trial's events and subject (None: Winter's or a plain table without them).
     """
 
     source: str
     columns: dict
     stride_time_s: float
+    header: TrialHeader | None = None
 
     def has(self, column: str) -> bool:
         return column in self.columns and np.any(np.isfinite(self.columns[column]))
+
+    @property
+    def is_trial(self) -> bool:
+        """Whether the table is a subject's gait trial (its header gives the single-support events)."""
+        return self.header is not None and self.header.single_support_pct() is not None
+
+    @property
+    def is_winter(self) -> bool:
+        """Whether this is Winter's 1991 table shipped with the package (the paper's reference)."""
+        return self.source == "winter1991"
+
+    def single_support_pct(self) -> tuple[float, float]:
+        """The single-support window, % of the stride: the trial's own events, else Winter's 10-50 %."""
+        own = self.header.single_support_pct() if self.header is not None else None
+        return own if own is not None else (SINGLE_SUPPORT_START_PCT, SINGLE_SUPPORT_END_PCT)
+
+    def subject_name(self) -> str:
+        """A short name of the subject for titles: the file's stem (``Winter's mean`` for Winter's table)."""
+        return "Winter's mean" if self.is_winter else Path(self.source).stem
+
+
+def default_timing(table: GaitTable | None) -> str:
+    """``natural`` (the subject's own seconds) for a gait trial, else ``paper`` (Winter's and plain tables)."""
+    return "natural" if table is not None and table.is_trial else "paper"
 
 
 def load_winter1991() -> GaitTable:
@@ -116,6 +203,48 @@ def load_gait_table(path, *, stride_time_s: float | None = None) -> GaitTable:
         stride_time_s = _stride_time_comment(lines, path)
     return parse_gait_table(lines, source=str(Path(path).resolve()),
                             stride_time_s=WINTER_STRIDE_TIME_S if stride_time_s is None else stride_time_s)
+
+
+def _header_lines(lines) -> tuple[dict, list]:
+    """The ``# key = value`` header lines (key -> value; ``source`` lines collected) and ``# note:`` lines."""
+    header, sources = {}, []
+    for line in lines:
+        text = line.strip()
+        if not text.startswith("#"):
+            continue
+        text = text[1:].strip()
+        if text.startswith("note:") or "=" not in text:
+            continue
+        key, value = (v.strip() for v in text.split("=", 1))
+        if key == "source":
+            sources.append(value)
+        else:
+            header[key] = value
+    return header, sources
+
+
+def _trial_header(lines, source: str) -> TrialHeader | None:
+    """The gait trial's :class:`TrialHeader` from its header lines; None when it has no event or subject lines."""
+    header, sources = _header_lines(lines)
+    keys = [k for k in HEADER_NUMBERS if k != "stride_time_s" and k in header]
+    if not keys:
+        return None
+    numbers = {}
+    for k in keys:
+        v = header[k].split()[0] if header[k] else ""
+        try:
+            numbers[k] = float(v) if v else math.nan
+        except ValueError:
+            raise GaitTableError(f"reference {source}: header line {k} = {header[k]!r} is not a number; "
+                                 f"write it as '# {k} = 12.5' (empty when unknown)") from None
+    out = TrialHeader(**numbers, mass_from=header.get("mass_from", ""), height_from=header.get("height_from", ""),
+                      side=header.get("side", ""), sources=tuple(sources))
+    window = out.single_support_pct()
+    if window is not None and not 0.0 < window[0] < window[1] < 100.0:
+        raise GaitTableError(f"reference {source}: contralateral toe-off {window[0]:g} % and heel strike "
+                             f"{window[1]:g} % do not make a single-support window inside the stride; give "
+                             "0 < contralateral_toe_off_pct < contralateral_heel_strike_pct < 100")
+    return out
 
 
 def _stride_time_comment(lines, path) -> float | None:
@@ -165,7 +294,8 @@ def parse_gait_table(lines, *, source: str, stride_time_s: float) -> GaitTable:
                 bound.check(data[h][-1], where=f"reference {source} line {i}: {h}: ")
     cols = {h: np.asarray(v, dtype=float) for h, v in data.items()}
     _validate(cols, source, stride_time_s)
-    return GaitTable(source=source, columns=cols, stride_time_s=float(stride_time_s))
+    return GaitTable(source=source, columns=cols, stride_time_s=float(stride_time_s),
+                     header=_trial_header(lines, source))
 
 
 def _column_range(column: str):
@@ -236,6 +366,18 @@ class ModelReference:
         Where ``moments_nm`` came from: ``table``, or ``inverse dynamics`` when the
         table has no joint moments (the model's Newton-Euler inverse dynamics of the
         reference kinematics, with locked segments held at their locked angle).
+    window_source : str
+        Where the single-support window came from (Winter's 10-50 %, or the trial's events).
+    swing_source : str
+        What the swing leg tracks: the other leg's own columns, or the stance curves shifted 50 %.
+    hat_source : str
+        What the HAT angle is (vertical, or the measured trunk) and how the thigh angle is made.
+    grf_source : str
+        What the GRF is compared with.
+    subject : str
+        A short name of the subject (``Winter's mean`` for Winter's table).
+    header : TrialHeader or None
+        The gait trial's events and subject (None: Winter's or a plain table).
     """
 
     model: ModelDescription
@@ -254,6 +396,34 @@ class ModelReference:
     source: str
     moments_source: str
     _splines: dict
+    window_source: str = WINTER_WINDOW
+    swing_source: str = "the stance leg's curves shifted by 50 % of the stride"
+    hat_source: str = "vertical (0 deg); thigh = hip flexion"
+    grf_source: str = "the table's grf_* columns"
+    subject: str = "Winter's mean"
+    header: TrialHeader | None = None
+
+    @property
+    def is_winter(self) -> bool:
+        """Whether the reference is Winter's 1991 table (the paper's)."""
+        return self.source == "winter1991"
+
+    def describe(self) -> list[str]:
+        """One line per choice of the conversion (window, swing leg, HAT, GRF, subject), for outputs."""
+        out = [f"reference: {self.subject} ({self.source})",
+               f"single support: {self.percent_start:.1f}-{self.percent_end:.1f} % of the stride, {self.window_source}; "
+               f"timing {self.timing}: {self.duration_s:.3f} s",
+               f"swing leg: {self.swing_source}", f"HAT: {self.hat_source}", f"GRF: {self.grf_source}",
+               f"moments: {self.moments_source}"]
+        h = self.header
+        if h is not None:
+            if math.isfinite(h.mass_kg):
+                out.append(f"mass in the file: {h.mass_kg:g} kg" + (f" ({h.mass_from})" if h.mass_from else ""))
+            if math.isfinite(h.height_m):
+                out.append(f"height in the file: {h.height_m:g} m" + (f" ({h.height_from})" if h.height_from else ""))
+            if h.sources:
+                out.append("lab files: " + ", ".join(h.sources))
+        return out
 
     def at(self, t_s):
         """Angles (rad), velocities (rad/s) and moments (N*m) at times ``t_s``: arrays (len(t), S), (len(t), S), (len(t), m)."""
@@ -280,55 +450,86 @@ def _periodic_spline(pct, values):
     return CubicSpline(p3, v3, bc_type="not-a-knot")
 
 
-def model_reference(model: ModelDescription, *, table: GaitTable | None = None, timing: str = "paper",
+def model_reference(model: ModelDescription, *, table: GaitTable | None = None, timing: str | None = None,
                     sample_interval_s: float = 0.001) -> ModelReference:
-    """Convert ``table`` (default Winter 1991) into ``model``'s reference over single support."""
+    """Convert ``table`` (default Winter 1991) into ``model``'s reference over single support.
+
+    Parameters
+    ----------
+    model : ModelDescription
+        With its body mass (kg).
+    table : GaitTable, optional
+        Winter's 1991 table by default; a gait trial brings its own window, swing leg,
+        trunk and stance-foot GRF (module docstring).
+    timing : {"paper", "natural"}, optional
+        Default :func:`default_timing` (``natural`` for a gait trial, else ``paper``).
+    sample_interval_s : float
+        Reference sample spacing, s.
+    """
+    table = table or load_winter1991()
+    timing = default_timing(table) if timing is None else timing
     if timing not in TIMINGS:
         raise GaitTableError(f"unknown timing {timing!r}; choose paper or natural")
     if model.mass_kg is None:
         raise GaitTableError(f"model {model.name} has no body mass; build it with mass_kg and height_m")
-    table = table or load_winter1991()
-    window = SINGLE_SUPPORT_END_PCT - SINGLE_SUPPORT_START_PCT
+    start_pct, end_pct = table.single_support_pct()
+    window_source = (WINTER_WINDOW if not table.is_trial else
+                     "the trial's own events (contralateral toe-off to contralateral heel strike)")
+    window = end_pct - start_pct
     duration = PAPER_DURATION_S if timing == "paper" else table.stride_time_s * window / 100.0
     pct_per_s = window / duration
     n = int(math.floor(duration / sample_interval_s + 1e-9))
     t = np.arange(n + 1) * sample_interval_s
     if duration - t[-1] > 1e-12:  # the simulator's grid: every interval, and the end point
         t = np.append(t, duration)
-    pct = SINGLE_SUPPORT_START_PCT + pct_per_s * t
+    pct = start_pct + pct_per_s * t
     cols = table.columns
-    spl = {c: _periodic_spline(cols["percent_stride"], cols[c]) for c in REQUIRED_COLUMNS[1:]}
+    own_swing = all(table.has(f"contralateral_{c}") and np.all(np.isfinite(cols[f"contralateral_{c}"]))
+                    for c in REQUIRED_COLUMNS[1:])
+    swing_source = ("the other leg's own angles (contralateral_* columns)" if own_swing
+                    else "the stance leg's curves shifted by 50 % of the stride")
+    spl = {}
+    for c in REQUIRED_COLUMNS[1:]:
+        spl[("stance", c)] = _periodic_spline(cols["percent_stride"], cols[c])
+        spl[("swing", c)] = (_periodic_spline(cols["percent_stride"], cols[f"contralateral_{c}"]) if own_swing
+                             else spl[("stance", c)])
+    shift = {"stance": 0.0, "swing": 0.0 if own_swing else 50.0}
 
-    def joint(name, shift, deriv=0):
-        """Joint angle (deg) or its time derivative (deg/s^k) at window times, for the leg shifted by ``shift`` %."""
-        return spl[f"{name}_deg"](pct + shift, deriv) * pct_per_s ** deriv
+    def joint(leg, name, deriv=0):
+        """Joint angle (deg) or its time derivative (deg/s^k) of ``leg`` at window times."""
+        return spl[(leg, f"{name}_deg")](pct + shift[leg], deriv) * pct_per_s ** deriv
 
+    hat_deg, pelvis_deg, hat_source = _hat_and_pelvis(table, pct, pct_per_s)
     seg_deg = {}
-    for leg, shift in (("stance", 0.0), ("swing", 50.0)):
+    for leg in ("stance", "swing"):
         for k in (0, 1):
-            angles = segment_angles_from_joint_angles(joint("hip_flexion", shift, k), joint("knee_flexion", shift, k),
-                                                      joint("ankle_dorsiflexion", shift, k), hat=0.0)
+            # thigh = pelvis + hip flexion where the pelvis is measured (the trial's hip flexion is relative to it)
+            angles = segment_angles_from_joint_angles(joint(leg, "hip_flexion", k), joint(leg, "knee_flexion", k),
+                                                      joint(leg, "ankle_dorsiflexion", k), hat=pelvis_deg[k])
             for part, v in angles.items():
                 seg_deg[(f"{leg}_{part}", k)] = v
-    seg_deg[("hat", 0)] = np.zeros_like(t)
-    seg_deg[("hat", 1)] = np.zeros_like(t)
+    seg_deg[("hat", 0)], seg_deg[("hat", 1)] = hat_deg
     seg_deg[("stance_leg", 0)], seg_deg[("stance_leg", 1)] = _leg_angle(model, seg_deg, t)
 
     names = model.segment_names
     angles = np.column_stack([seg_deg[(s, 0)] for s in names]) / DEG_PER_RAD
     velocities = np.column_stack([seg_deg[(s, 1)] for s in names]) / DEG_PER_RAD
-    moments = _moments(model, table, pct)
+    moments = _moments(model, table, pct, own_swing=own_swing)
     moments_source = "table"
     if moments.size and not np.all(np.isfinite(moments)):
+        moments_source = ("table where known, inverse dynamics elsewhere" if np.any(np.isfinite(moments))
+                          else "inverse dynamics")
         moments = _inverse_dynamics_moments(model, t, angles, velocities, moments)
-        moments_source = "inverse dynamics"
     grf = np.column_stack([_column_at(table, "grf_anterior_N_per_kg", pct),
                            _column_at(table, "grf_vertical_N_per_kg", pct)]) / GRAVITY_MPS2 * 100.0
+    grf_source = ("the stance foot's own force plate (the trial's grf_* columns)" if table.is_trial
+                  else "the table's grf_* columns (Winter: the stance foot in single support)")
     jangles, jsd = {}, {}
-    for leg, shift in (("stance", 0.0), ("swing", 50.0)):
+    for leg in ("stance", "swing"):
         for name in ("hip_flexion", "knee_flexion", "ankle_dorsiflexion"):
-            jangles[f"{leg}_{name}"] = joint(name, shift)
-            jsd[f"{leg}_{name}"] = _column_at(table, f"{name}_sd_deg", pct + shift, allow_gaps=True)
+            jangles[f"{leg}_{name}"] = joint(leg, name)
+            jsd[f"{leg}_{name}"] = (_column_at(table, f"{name}_sd_deg", pct + shift[leg], allow_gaps=True)
+                                    if leg == "stance" or not own_swing else np.full_like(pct, np.nan))
     grf_sd = _column_at(table, "grf_vertical_sd_N_per_kg", pct, allow_gaps=True) / GRAVITY_MPS2 * 100.0
     splines = {
         "angles": CubicSpline(t, angles, axis=0),
@@ -336,10 +537,34 @@ def model_reference(model: ModelDescription, *, table: GaitTable | None = None, 
         "moments": CubicSpline(t, moments, axis=0),
     }
     return ModelReference(
-        model=model, timing=timing, duration_s=duration, percent_start=SINGLE_SUPPORT_START_PCT,
-        percent_end=SINGLE_SUPPORT_END_PCT, t_s=t, angles_rad=angles, velocities_rps=velocities,
+        model=model, timing=timing, duration_s=duration, percent_start=start_pct,
+        percent_end=end_pct, t_s=t, angles_rad=angles, velocities_rps=velocities,
         moments_nm=moments, grf_bw_pct=grf, joint_angles_deg=jangles, joint_angle_sd_deg=jsd,
-        grf_y_sd_bw_pct=grf_sd, source=table.source, moments_source=moments_source, _splines=splines)
+        grf_y_sd_bw_pct=grf_sd, source=table.source, moments_source=moments_source, _splines=splines,
+        window_source=window_source, swing_source=swing_source, hat_source=hat_source, grf_source=grf_source,
+        subject=table.subject_name(), header=table.header)
+
+
+def _hat_and_pelvis(table, pct, pct_per_s):
+    """((HAT deg, deg/s), (pelvis deg, deg/s), said) at window percentages ``pct``.
+
+    The HAT tracks ``trunk_angle_deg`` where measured, else is vertical (the paper). The pelvis
+    angle is what the table's hip flexion is measured from: ``pelvis_angle_deg`` where given,
+    else the HAT itself (the model's own definition of hip flexion).
+    """
+    zero = (np.zeros_like(pct), np.zeros_like(pct))
+
+    def curve(column):
+        s = _periodic_spline(table.columns["percent_stride"], table.columns[column])
+        return s(pct), s(pct, 1) * pct_per_s
+
+    full = lambda c: table.has(c) and np.all(np.isfinite(table.columns[c]))  # noqa: E731
+    hat = curve("trunk_angle_deg") if full("trunk_angle_deg") else zero
+    hat_said = ("the measured trunk angle (trunk_angle_deg, mid-hip centres -> thorax)" if full("trunk_angle_deg")
+                else "vertical (0 deg), as the paper")
+    if full("pelvis_angle_deg"):
+        return hat, curve("pelvis_angle_deg"), hat_said + "; thigh = measured pelvis angle + hip flexion"
+    return hat, hat, hat_said + "; thigh = HAT + hip flexion"
 
 
 def _inverse_dynamics_moments(model, t, angles, velocities, moments):
@@ -383,14 +608,21 @@ def _column_at(table, column, pct, allow_gaps=False):
     return _periodic_spline(table.columns["percent_stride"], v)(pct)
 
 
-def _moments(model, table, pct):
+def _moments(model, table, pct, *, own_swing=False):
+    """Reference moments (N*m, project convention) at ``pct``; the swing leg's from ``contralateral_*`` moment
+    columns when ``own_swing`` and they are given, else the stance columns shifted 50 %."""
     from gaitladder.conventions import ANATOMICAL_SIGN
     out = []
     mass = model.mass_kg
     for j in model.moment_joints:
         anatomical, _ = ANATOMICAL_SIGN[j]
-        shift = 50.0 if j.startswith("swing") else 0.0
-        w = _column_at(table, _MOMENT_COLUMN[anatomical], pct + shift)
+        column, shift = _MOMENT_COLUMN[anatomical], 0.0
+        if j.startswith("swing"):
+            if own_swing and table.has(f"contralateral_{column}"):
+                column = f"contralateral_{column}"
+            else:
+                shift = 50.0
+        w = _column_at(table, column, pct + shift)
         out.append(winter_moment_to_model(j, w * mass))
     return np.column_stack(out) if out else np.zeros((pct.size, 0))
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 import json
+import math
 from pathlib import Path
 import time
 from typing import Callable
@@ -21,10 +22,10 @@ from gaitladder.storage.atomic import (discard, failed_path, holds_good_result, 
 from gaitladder.storage.formats import _jsonable
 from gaitladder.storage.versions import versions
 from gaitladder.model.description import MODEL_NUMBERS, PAPER_SUBJECT, build_model
-from gaitladder.reference.gait_table import GaitTable, model_reference
+from gaitladder.reference.gait_table import GaitTable, default_timing, model_reference
 from gaitladder.storage.fit_dir import write_fit_dir
-from gaitladder.products.tables import (findings, findings_markdown, grf_features, mechanisms_csv, table1_csv, table1_markdown,
-                     table1_rows)
+from gaitladder.products.tables import (findings, findings_markdown, grf_features, mechanisms_csv,
+                                       reference_grf_features, table1_csv, table1_markdown, table1_rows)
 
 OUTPUT_FILES = ("table1.csv", "table1.md", "figure3_angles.png", "figure4_moments.png", "figure5_grf.png",
                 "mechanisms.csv", "findings.md", "reproduce.json")
@@ -56,10 +57,10 @@ class ReproduceResult:
     wall_time_s: float
 
 
-def reproduce(out_dir, *, seed: int = 0, starts: int = 16, timing: str = "paper", method: str = "collocation",
+def reproduce(out_dir, *, seed: int = 0, starts: int = 16, timing: str | None = None, method: str = "collocation",
               models=MODEL_NUMBERS, table: GaitTable | None = None, mass_kg: float | None = None,
               height_m: float | None = None, progress: Callable[[str], None] | None = None,
-              max_iter: int | None = None) -> ReproduceResult:
+              max_iter: int | None = None, subject_said: str | None = None) -> ReproduceResult:
     """Fit each model and write the reproduction into ``out_dir`` (see :data:`OUTPUT_FILES` and ``model<N>/``).
 
     Parameters
@@ -67,16 +68,23 @@ def reproduce(out_dir, *, seed: int = 0, starts: int = 16, timing: str = "paper"
     out_dir : path
         Created if absent (its parent must exist); files of the same names are replaced.
     seed, starts, method : fit options shared by every model (:class:`FitOptions`).
-    timing : {"paper", "natural"}
+    timing : {"paper", "natural"}, optional
+        Default: ``natural`` for a gait trial (the subject's own seconds), else ``paper``
+        (:func:`gaitladder.reference.gait_table.default_timing`).
     models : iterable of int
     table : GaitTable, optional
-        A user's gait table instead of Winter's.
+        A user's gait table or a subject's gait trial instead of Winter's. With any
+        reference but Winter's, Table 1 and the findings are judged against that
+        reference (the paper's column is left out) and Model 1 takes the ordinary
+        moment weight (:func:`gaitladder.fitting.default_moment_weight`).
     mass_kg, height_m : float, optional
-        The subject; both default to the paper's 80 kg, 1.8 m.
+        The subject; each defaults to the gait trial's own (its header), else the paper's 80 kg, 1.8 m.
     progress : callable, optional
         Receives one-line progress messages.
     max_iter : int, optional
         IPOPT iteration limit of each local solve (default: :class:`FitOptions`').
+    subject_said : str, optional
+        Where the mass and height came from, for the outputs (default: worked out here).
     """
     say = progress or (lambda msg: None)
     out = Path(out_dir)
@@ -84,8 +92,9 @@ def reproduce(out_dir, *, seed: int = 0, starts: int = 16, timing: str = "paper"
         raise UserError(f"output path {out} exists and is not a directory; give a directory path")
     if not out.parent.is_dir():
         raise UserError(f"directory {out.parent} does not exist; create it or choose another --out")
-    mass = PAPER_SUBJECT["mass_kg"] if mass_kg is None else mass_kg
-    height = PAPER_SUBJECT["height_m"] if height_m is None else height_m
+    mass, height, said = _subject(table, mass_kg, height_m)
+    said = subject_said or said
+    timing = default_timing(table) if timing is None else timing
     t0 = time.perf_counter()
     fits, times = {}, {}
     m1_free = None
@@ -109,7 +118,7 @@ def reproduce(out_dir, *, seed: int = 0, starts: int = 16, timing: str = "paper"
         found = findings(fits, m1_free_hip=m1_free)
         _write_outputs(tmp, fits, rows, found, m1_free, timing=timing, seed=seed, starts=starts, method=method,
                        source=(table.source if table else "winter1991"), times=times,
-                       wall=time.perf_counter() - t0, complete=complete)
+                       wall=time.perf_counter() - t0, complete=complete, subject_said=said)
         _permissions(tmp)
         move_dir_into_place(tmp, target)
     finally:
@@ -117,6 +126,26 @@ def reproduce(out_dir, *, seed: int = 0, starts: int = 16, timing: str = "paper"
     wall = time.perf_counter() - t0
     say(f"done in {wall:.1f} s: {target}")
     return ReproduceResult(out_dir=target, complete=complete, fits=fits, table1=rows, findings=found, wall_time_s=wall)
+
+
+def _subject(table, mass_kg, height_m) -> tuple[float, float, str]:
+    """(mass kg, height m, where from): as given, else the gait trial's header, else the paper's subject."""
+    header = table.header if table is not None else None
+    out, said = {}, []
+    for key, given, unit in (("mass_kg", mass_kg, "kg"), ("height_m", height_m, "m")):
+        own = getattr(header, key, math.nan) if header is not None else math.nan
+        what = key.split("_")[0]
+        if given is not None:
+            out[key] = float(given)
+            said.append(f"{what} as given")
+        elif math.isfinite(own):
+            out[key] = own
+            src = getattr(header, f"{what}_from", "")
+            said.append(f"{what} from the trial file" + (f" ({src})" if src else ""))
+        else:
+            out[key] = PAPER_SUBJECT[key]
+            said.append(f"{what} the paper's subject's")
+    return out["mass_kg"], out["height_m"], "; ".join(said)
 
 
 def _permissions(tmp: Path) -> None:
@@ -127,24 +156,47 @@ def _permissions(tmp: Path) -> None:
 
 
 def _write_outputs(tmp: Path, fits, rows, found, m1_free, *, timing, seed, starts, method, source, times, wall,
-                   complete):
+                   complete, subject_said=""):
     from gaitladder.products.figures import write_figures
     ref_any = next(iter(fits.values())).reference
-    note = (f"Timing: {timing} ({ref_any.duration_s:g} s of single support, {ref_any.percent_start:g}-"
-            f"{ref_any.percent_end:g} % of the stride); reference {source}; method {method}, {starts} starts, "
-            f"seed {seed}. Paper values from McGrath, Howard & Baker (2015), Table 1.")
-    (tmp / "table1.csv").write_text(table1_csv(rows))
-    (tmp / "table1.md").write_text(table1_markdown(rows, note=note))
+    winter_ref = ref_any.is_winter
+    if winter_ref:
+        note = (f"Timing: {timing} ({ref_any.duration_s:g} s of single support, {ref_any.percent_start:g}-"
+                f"{ref_any.percent_end:g} % of the stride); reference {source}; method {method}, {starts} starts, "
+                f"seed {seed}. Paper values from McGrath, Howard & Baker (2015), Table 1.")
+    else:
+        model = ref_any.model
+        note = (f"Subject {ref_any.subject}: {model.mass_kg:g} kg, {model.height_m:g} m ({subject_said}). "
+                + " ".join(line[0].upper() + line[1:] + "." for line in ref_any.describe())
+                + f" Method {method}, {starts} starts, seed {seed}.")
+    (tmp / "table1.csv").write_text(table1_csv(rows, with_paper=winter_ref))
+    (tmp / "table1.md").write_text(table1_markdown(rows, note=note, subject=None if winter_ref else ref_any.subject))
     winter = grf_features(ref_any.t_s, ref_any.grf_bw_pct)
-    (tmp / "mechanisms.csv").write_text(mechanisms_csv(fits, winter=winter))
-    preface = note + (" Model 1's finding is judged against a second Model 1 fit without the pull towards "
-                      "Winter's moments, so the regulariser cannot decide it.")
-    (tmp / "findings.md").write_text(findings_markdown(found, preface=preface))
+    (tmp / "mechanisms.csv").write_text(mechanisms_csv(fits, winter=winter,
+                                                       reference_label="winter" if winter_ref else "reference"))
+    whose = "Winter's" if winter_ref else "the subject's reference"
+    preface = note + (f" Model 1's finding is judged against a second Model 1 fit without the pull towards "
+                      f"{whose} moments, so the regulariser cannot decide it.")
+    if not winter_ref:
+        own, _ = reference_grf_features(fits)
+        preface += (" GRF findings are judged against the subject's own stance-foot GRF in the window"
+                    + (f": first peak {own.first_peak_bw_pct:.1f} % BW, midstance trough {own.trough_bw_pct:.1f} % "
+                       f"BW, second peak " + (f"{own.second_peak_bw_pct:.1f} % BW" if math.isfinite(
+                           own.second_peak_bw_pct) else "none") + "." if own is not None else
+                       " (unknown in the window: Winter's numbers are used)."))
+    (tmp / "findings.md").write_text(findings_markdown(found, preface=preface,
+                                                       subject=None if winter_ref else ref_any.subject))
     write_figures({n: (r.simulation, r.reference) for n, r in fits.items()}, tmp)
     for n, r in fits.items():
         write_fit_dir(r, tmp / f"model{n}")
     summary = {
         "timing": timing, "reference_source": source, "method": method, "seed": seed, "starts": starts,
+        "reference": {"subject": ref_any.subject, "window_pct": [ref_any.percent_start, ref_any.percent_end],
+                      "window_source": ref_any.window_source, "swing_source": ref_any.swing_source,
+                      "hat_source": ref_any.hat_source, "grf_source": ref_any.grf_source,
+                      "moments_source": ref_any.moments_source, "mass_kg": ref_any.model.mass_kg,
+                      "height_m": ref_any.model.height_m, "subject_from": subject_said,
+                      "files": list(ref_any.header.sources) if ref_any.header is not None else []},
         "models": sorted(fits), "fit_wall_time_s": times, "total_wall_time_s": wall,
         "m1_unregularised": {"angle_rms_deg": m1_free.angle_rms_deg, "moment_rms_nm": m1_free.moment_rms_nm}
         if m1_free else None,

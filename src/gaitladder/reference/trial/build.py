@@ -129,6 +129,7 @@ class _Kinematics:
     time_s: np.ndarray
     joint_deg: dict          # side -> {"hip_flexion": (N,), "knee_flexion":..., "ankle_dorsiflexion":...}
     trunk_deg: np.ndarray | None
+    pelvis_deg: np.ndarray | None
     pelvis_fwd_m: np.ndarray | None
     heel_fwd_m: dict         # side -> (N,)
     toe_fwd_m: dict
@@ -163,7 +164,8 @@ def _marker_kinematics(recording, m, mset, axes, hip_method, events_for_neutral,
     if thorax:
         top = axes.sagittal(np.mean(thorax, axis=0))
         trunk = ang.from_vertical_deg(axes.sagittal(0.5 * (hips["right"] + hips["left"])), top)
-    return _Kinematics(time_s=t, joint_deg=joint, trunk_deg=trunk, pelvis_fwd_m=axes.sagittal(mid_asis)[:, 0],
+    return _Kinematics(time_s=t, joint_deg=joint, trunk_deg=trunk, pelvis_deg=pelvis_deg,
+                       pelvis_fwd_m=axes.sagittal(mid_asis)[:, 0],
                        heel_fwd_m=heel, toe_fwd_m=toe)
 
 
@@ -245,7 +247,8 @@ def _first_between(events, side, kind, a, b):
     return float("nan")
 
 
-def _assemble(*, kin, events, side, stride, grf_by_side, mass, height, sources, notes, moments_by_side=None):
+def _assemble(*, kin, events, side, stride, grf_by_side, mass, height, sources, notes, moments_by_side=None,
+              mass_from="", height_from=""):
     """The GaitTrial over ``stride`` (s) from per-frame kinematics, events and per-foot GRF/COP."""
     t0, t1 = stride
     duration = t1 - t0
@@ -270,6 +273,8 @@ def _assemble(*, kin, events, side, stride, grf_by_side, mass, height, sources, 
             cols[c] = np.full(pct.size, np.nan)
     if kin.trunk_deg is not None:
         cols["trunk_angle_deg"] = CubicSpline(kin.time_s, kin.trunk_deg)(tq)
+    if kin.pelvis_deg is not None:
+        cols["pelvis_angle_deg"] = CubicSpline(kin.time_s, kin.pelvis_deg)(tq)
     speed = float("nan")
     if kin.pelvis_fwd_m is not None:
         a, b = np.interp([t0, t1], kin.time_s, kin.pelvis_fwd_m)
@@ -281,7 +286,7 @@ def _assemble(*, kin, events, side, stride, grf_by_side, mass, height, sources, 
         contralateral_toe_off_pct=pct_of(_first_between(events, other, "toe_off", t0, t1)),
         contralateral_heel_strike_pct=pct_of(_first_between(events, other, "heel_strike", t0, t1)),
         mass_kg=float(mass), height_m=float(height), speed_mps=speed, side=side, sources=tuple(sources),
-        notes=tuple(notes))
+        notes=tuple(notes), mass_from=mass_from, height_from=height_from)
 
 
 def _subject(recording_subject, mass_kg, height_m):
@@ -415,7 +420,7 @@ def build_trial(recording: LabRecording, *, side: str = "right", stride: int = 1
                  f"thorax; hip flexion = thigh - pelvis; hip centres by {hip_method}, knee/ankle centres at the "
                  "epicondyles'/malleoli's mid-points")
     trial = _assemble(kin=kin, events=events, side=side, stride=stride_s, grf_by_side=grf, mass=mass,
-                      height=height, sources=[rec.source], notes=notes)
+                      height=height, sources=[rec.source], notes=notes, mass_from=m_from, height_from=h_from)
     report = TrialReport(events=tuple(events), stride_s=stride_s,
                          single_support_s=_single_support(events, side, stride_s), contacts=tuple(contacts),
                          mass_from=f"{mass:.2f} kg, {m_from}", height_from=f"{height:.3f} m, {h_from}", axes=axes,
@@ -500,10 +505,12 @@ def build_trial_from_opensim(*, ik_path, id_path=None, grf_path=None, external_l
         tq = stride_s[0] + np.arange(0.0, 100.0 + 1e-9, STEP_PCT) / 100.0 * (stride_s[1] - stride_s[0])
         grf = {s: _foot_grf(plates, contacts, events, s, tq, OPENSIM_AXES) + (0.0,) for s in SIDES}
         notes.append("cop_origin = OpenSim's ground origin (x = 0 m)")
-    kin = _Kinematics(time_s=t, joint_deg=joint, trunk_deg=trunk, pelvis_fwd_m=coords.get("pelvis_tx"),
+    kin = _Kinematics(time_s=t, joint_deg=joint, trunk_deg=trunk, pelvis_deg=coords.get("pelvis_tilt"),
+                      pelvis_fwd_m=coords.get("pelvis_tx"),
                       heel_fwd_m={}, toe_fwd_m={})
     trial = _assemble(kin=kin, events=events, side=side, stride=stride_s, grf_by_side=grf, mass=mass,
-                      height=height, sources=sources, notes=notes, moments_by_side=moments)
+                      height=height, sources=sources, notes=notes, moments_by_side=moments, mass_from=m_from,
+                      height_from=h_from)
     report = TrialReport(events=tuple(events), stride_s=stride_s,
                          single_support_s=_single_support(events, side, stride_s), contacts=tuple(contacts),
                          mass_from=f"{mass:.2f} kg, {m_from}", height_from=f"{height:.3f} m, {h_from}",

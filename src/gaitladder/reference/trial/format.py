@@ -15,9 +15,13 @@ with more columns and ``# key = value`` header lines:
   ``contralateral_cop_x_m``), from the origin stated in ``# cop_origin``; empty when unloaded;
 * ``trunk_angle_deg``: the trunk's absolute angle in the project convention (anticlockwise
   with +x the walking direction and +y up, i.e. + leaning backward; 0 = vertical);
+* ``pelvis_angle_deg``: the absolute angle of the pelvis line the hip flexion is measured from
+  (same convention; from markers the mid-PSIS -> mid-ASIS line from horizontal, + posterior
+  tilt; from OpenSim ``pelvis_tilt``), so the thigh's absolute angle is pelvis + hip flexion;
 * headers: ``stride_time_s``, ``toe_off_pct``, ``contralateral_toe_off_pct``,
   ``contralateral_heel_strike_pct``, ``mass_kg``, ``height_m``, ``speed_mps``, ``side``, ``source``
-  (one line per file) and free ``# note:`` lines (definitions, where each value came from).
+  (one line per file), ``mass_from`` and ``height_from`` (where the subject's numbers came from)
+  and free ``# note:`` lines (definitions, where each value came from).
 """
 from __future__ import annotations
 
@@ -27,11 +31,10 @@ import math
 import numpy as np
 
 from gaitladder.frozen import FrozenMap
-from gaitladder.reference.gait_table import OPTIONAL_COLUMNS, REQUIRED_COLUMNS, ReferenceError, load_gait_table
+from gaitladder.reference.gait_table import (HEADER_NUMBERS, OPTIONAL_COLUMNS, REQUIRED_COLUMNS, ReferenceError,
+                                             load_gait_table)
 from gaitladder.storage.atomic import atomic_write_text
 
-HEADER_NUMBERS = ("stride_time_s", "toe_off_pct", "contralateral_toe_off_pct", "contralateral_heel_strike_pct",
-                  "mass_kg", "height_m", "speed_mps")
 #: Column order in the file.
 COLUMN_ORDER = REQUIRED_COLUMNS + tuple(c for c in OPTIONAL_COLUMNS if "_sd_" not in c)
 
@@ -56,6 +59,8 @@ class GaitTrial:
         The files read.
     notes : tuple of str
         Definitions and provenance, written as ``# note:`` lines.
+    mass_from, height_from : str
+        Where the mass and height came from (the file's SUBJECT group, given, estimated from the plates).
     """
 
     percent_stride: np.ndarray
@@ -70,12 +75,16 @@ class GaitTrial:
     side: str
     sources: tuple
     notes: tuple = ()
+    mass_from: str = ""
+    height_from: str = ""
 
     def to_csv_text(self) -> str:
         """The CSV text (module docstring)."""
         lines = ["# gait trial (gaitladder): one stride from the chosen side's heel strike"]
         lines += [f"# {k} = {_num(getattr(self, k))}" for k in HEADER_NUMBERS]
         lines.append(f"# side = {self.side}")
+        lines += [f"# {k} = {' '.join(getattr(self, k).split())}" for k in ("mass_from", "height_from")
+                  if getattr(self, k)]
         lines += [f"# source = {s}" for s in self.sources]
         lines += [f"# note: {n}" for n in self.notes]
         names = [c for c in COLUMN_ORDER[1:] if c in self.columns]
@@ -122,4 +131,5 @@ def read_trial_csv(path) -> GaitTrial:
         raise ReferenceError(f"gait trial {path}: a header value is not a number ({exc})") from None
     cols = {k: v for k, v in table.columns.items() if k != "percent_stride"}
     return GaitTrial(percent_stride=table.columns["percent_stride"], columns=FrozenMap(cols), side=header["side"],
-                     sources=tuple(sources), notes=tuple(notes), **numbers)
+                     sources=tuple(sources), notes=tuple(notes), mass_from=header.get("mass_from", ""),
+                     height_from=header.get("height_from", ""), **numbers)
