@@ -39,7 +39,9 @@ def _cohort_arguments(p):
     where.add_argument("--scheduler", metavar="ADDRESS",
                        help="an existing Dask scheduler: tcp://HOST:PORT or a scheduler file")
     p.add_argument("--resume", action="store_true", help="finish an interrupted run into --out: skip the done tasks")
-    add_timing_argument(p, help="paper: 10-50 %% of the stride onto 0.36 s (default); natural: the stride time")
+    add_timing_argument(p, default=None,
+                        help="paper: single support onto 0.36 s; natural: the stride's own seconds (default: "
+                             "natural for a gait trial or C3D, paper for a plain gait table)")
     p.add_argument("--seed", type=_int_at_least("seed", 0), default=0, help="seed of the multi-start (default 0)")
     p.add_argument("--starts", type=_int_at_least("starts", 1), default=16,
                    help="trial points of each fit's global stage (default 16)")
@@ -66,7 +68,8 @@ def run_cohort_command(args, ui: Ui) -> int:
     try:
         with dask_executor(workers=args.workers, scheduler=args.scheduler) as executor:
             ui.note(f"cohort of {len(specs)} subject(s) x models {', '.join(map(str, models))}: {todo} task(s) to "
-                    f"run on {where}, {args.starts} start(s), seed {args.seed}, timing {args.timing}")
+                    f"run on {where}, {args.starts} start(s), seed {args.seed}, timing "
+                    f"{args.timing or 'per subject (natural for a trial, paper for a plain table)'}")
             bar = _Bar(todo, ui)
             outcome = run_cohort_dir(specs, out, executor, resume=args.resume, progress=bar.update_with,
                                      about={"manifest": str(Path(args.manifest).resolve()), "engine": where})

@@ -95,6 +95,17 @@ class FitOptions:
             raise ValueError("weights must be >= 0")
 
 
+INVERSE_DYNAMICS_MOMENT_WEIGHT = 0.0
+"""Default moment weight on a subject's reference whose moments are the model's own inverse dynamics.
+
+A C3D trial's moments are not measured (lab software's stored moments use their own signs), so the
+reference moments are the model's inverse dynamics of the reference kinematics with the stance foot
+flat for the whole window (:func:`gaitladder.reference.gait_table.model_reference`). They add nothing
+the angle tracking does not already ask for, and after heel rise they are the moments of the wrong
+contact: on the s2mLab trial (4 starts) Model 4 tracked its worst segment to 3.25 deg RMS with weight
+1.0 and to 0.00 deg with 0; Model 2 to 2.03 and 0.38 deg."""
+
+
 def default_moment_weight(model: ModelDescription, reference=None) -> float:
     """The moment weight chosen for a paper model by the sweep; 1.0 for a user's own description.
 
@@ -103,8 +114,13 @@ def default_moment_weight(model: ModelDescription, reference=None) -> float:
     model : ModelDescription
     reference : ModelReference, optional
         The reference of the fit; when it is not Winter's 1991 table, a model of
-        :data:`WINTER_ONLY_MOMENT_WEIGHTS` takes the ordinary weight 1.0. None: Winter's.
+        :data:`WINTER_ONLY_MOMENT_WEIGHTS` takes the ordinary weight 1.0, and every model
+        takes :data:`INVERSE_DYNAMICS_MOMENT_WEIGHT` when the reference's moments are the
+        model's own inverse dynamics (none measured). None: Winter's.
     """
-    if reference is not None and not reference.is_winter and model.name in WINTER_ONLY_MOMENT_WEIGHTS:
-        return 1.0
+    if reference is not None and not reference.is_winter:
+        if getattr(reference, "moments_source", "table") == "inverse dynamics" and reference.header is not None:
+            return INVERSE_DYNAMICS_MOMENT_WEIGHT
+        if model.name in WINTER_ONLY_MOMENT_WEIGHTS:
+            return 1.0
     return DEFAULT_MOMENT_WEIGHTS.get(model.name, 1.0)

@@ -155,14 +155,17 @@ class CohortFinding:
     not_holding: tuple
 
 
-def cohort_findings(subject_fits: dict, groups: dict, *, unregularised: dict | None = None) -> list[CohortFinding]:
+def cohort_findings(subject_fits: dict, groups: dict, *, unregularised: dict | None = None,
+                    held: dict | None = None) -> list[CohortFinding]:
     """Each finding of :func:`gaitladder.products.tables.findings`, judged per subject, as a fraction per group.
 
     ``unregularised`` maps subject id -> its Model 1 fit without the pull
-    towards the reference moments (the one finding 1 is judged against).
+    towards the reference moments (the one finding 1 is judged against);
+    ``held`` maps subject id -> its Model 1 fit held at the reference's hip moment where
+    that is not its own Model 1 fit (a subject's reference, not Winter's).
     """
-    unreg = unregularised or {}
-    per = {sid: findings(subject_fits[sid], m1_free_hip=unreg.get(sid)) for sid in groups
+    unreg, hold = unregularised or {}, held or {}
+    per = {sid: findings(subject_fits[sid], m1_free_hip=unreg.get(sid), m1_held=hold.get(sid)) for sid in groups
            if subject_fits.get(sid)}
     claims = {}
     for items in per.values():

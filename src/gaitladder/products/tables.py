@@ -237,7 +237,7 @@ class Finding:
     reproduced: bool
 
 
-def findings(fits: dict, *, m1_free_hip=None, subject: GrfFeatures | None = None) -> list[Finding]:
+def findings(fits: dict, *, m1_free_hip=None, subject: GrfFeatures | None = None, m1_held=None) -> list[Finding]:
     """The paper's findings checked against this run's fits.
 
     ``m1_free_hip`` is an optional Model 1 fit without the pull towards
@@ -246,6 +246,8 @@ def findings(fits: dict, *, m1_free_hip=None, subject: GrfFeatures | None = None
     stance-foot GRF in the window): the findings are then judged against the subject's first
     peak, midstance trough and second peak, not Winter's 111 % BW. None: the fits' reference's
     own when it is a subject's (:func:`reference_grf_features`), else Winter's numbers.
+    ``m1_held`` is the Model 1 fit held at the reference's hip moment when ``fits[1]`` is not
+    (on a subject, whose Model 1 fit tracks freely); default ``fits[1]`` (Winter's reference).
     """
     fe = {n: fit_grf_features(fits[n]) for n in fits}
     if subject is None:
@@ -255,7 +257,7 @@ def findings(fits: dict, *, m1_free_hip=None, subject: GrfFeatures | None = None
     out = []
     if 1 in fits:
         from gaitladder.fitting import tracking_cost
-        r1 = fits[1]
+        r1 = fits[1] if m1_held is None else m1_held
         pinned = r1.moment_rms_nm["stance_hip"]
         if m1_free_hip is not None:
             c_pin = tracking_cost(r1.simulation, r1.reference, options=r1.options, with_moments=False)

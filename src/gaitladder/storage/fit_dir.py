@@ -201,8 +201,7 @@ def fit_reference(loaded: LoadedFit, *, warn=None):
     -------
     gaitladder.reference.gait_table.ModelReference
     """
-    from gaitladder.reference.gait_table import (SINGLE_SUPPORT_END_PCT, SINGLE_SUPPORT_START_PCT, load_gait_table,
-                                                 model_reference)
+    from gaitladder.reference.gait_table import load_gait_table, model_reference
 
     summary = loaded.summary
     timing = summary.get("timing") or "paper"
@@ -210,11 +209,13 @@ def fit_reference(loaded: LoadedFit, *, warn=None):
     table = None
     if source != "winter1991":
         if Path(source).is_file():
-            # Under natural timing the window is 40 % of the stride, so the fit's duration gives the stride
-            # time it used (which may have come from --stride-time rather than the file).
-            stride = (loaded.duration_s * 100.0 / (SINGLE_SUPPORT_END_PCT - SINGLE_SUPPORT_START_PCT)
-                      if timing == "natural" else None)
-            table = load_gait_table(source, stride_time_s=stride)
+            table = load_gait_table(source)
+            if timing == "natural":
+                # Under natural timing the window (Winter's 40 %, or a trial's own events) is that share of the
+                # stride, so the fit's duration gives the stride time it used (which may have come from
+                # --stride-time rather than the file).
+                start, end = table.single_support_pct()
+                table = load_gait_table(source, stride_time_s=loaded.duration_s * 100.0 / (end - start))
         elif warn is not None:
             warn(f"the fit's reference {source} no longer exists; showing Winter's 1991 data as the reference")
     return model_reference(loaded.model, table=table, timing=timing)

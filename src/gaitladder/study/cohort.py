@@ -225,11 +225,12 @@ def write_cohort_products(outcome: CohortOutcome, specs, *, figures: bool = True
     unreg = {r.subject_id: m.unregularised for r in outcome.subjects for m in r.models
              if m.ok and m.unregularised is not None}
     first = specs[0]
-    note = (f"{len(specs)} subject(s); timing {first.timing}; method {first.options.method}, "
+    note = (f"{len(specs)} subject(s); timing {first.timing or 'natural for trials, paper for plain tables'}; method {first.options.method}, "
             f"{first.options.starts} start(s), seed {first.options.seed}; {len(outcome.failed)} task(s) failed "
             f"(see {FAILURES_FILE}). Each subject's RMS errors are against that subject's own reference.")
     rows = cohort_table_rows(fits, groups)
-    found = cohort_findings(fits, groups, unregularised=unreg)
+    held = {r.subject_id: m.held for r in outcome.subjects for m in r.models if m.ok and m.held is not None}
+    found = cohort_findings(fits, groups, unregularised=unreg, held=held)
     texts = {"cohort_table.csv": cohort_table_csv(rows), "cohort_table.md": cohort_table_markdown(rows, note=note),
              "findings.csv": cohort_findings_csv(found),
              "findings.md": cohort_findings_markdown(found, preface=note + " Model 1's finding is judged against a "

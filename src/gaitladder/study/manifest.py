@@ -23,7 +23,7 @@ OPTIONAL = ("mass_kg", "height_m", "side", "group", "stride", "stride_time_s")
 HEADER_KEYS = ("mass_kg", "height_m")
 
 
-def read_manifest(path, *, options: FitOptions, models: tuple, timing: str) -> tuple[SubjectSpec, ...]:
+def read_manifest(path, *, options: FitOptions, models: tuple, timing: str | None) -> tuple[SubjectSpec, ...]:
     """The manifest's subjects as :class:`SubjectSpec` (trial paths made absolute), in row order.
 
     Only the manifest and the trials' header lines are read here; the trials

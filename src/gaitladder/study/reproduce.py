@@ -17,6 +17,7 @@ from typing import Callable
 
 from gaitladder.errors import UserError
 from gaitladder.fitting import FitOptions, fit
+from gaitladder.fitting.options import DEFAULT_MOMENT_WEIGHTS
 from gaitladder.storage.atomic import (discard, failed_path, holds_good_result, make_temp_dir, move_dir_into_place,
                                        usual_permissions)
 from gaitladder.storage.formats import _jsonable
@@ -41,7 +42,7 @@ class ReproduceResult:
         Where it was written: the output asked for, or ``<out>.failed-<time>`` beside it when some fit did not
         converge and the output held a good result.
     complete : bool
-        Whether every fit converged (Model 1's unregularised fit included).
+        Whether every fit converged (Model 1's unregularised and, on a subject, held fits included).
     fits : dict of int to FitResult
     table1 : list of dict
         :func:`gaitladder.products.tables.table1_rows`.
@@ -97,7 +98,7 @@ def reproduce(out_dir, *, seed: int = 0, starts: int = 16, timing: str | None = 
     timing = default_timing(table) if timing is None else timing
     t0 = time.perf_counter()
     fits, times = {}, {}
-    m1_free = None
+    m1_free = m1_held = None
     for n in models:
         model = build_model(n, mass_kg=mass, height_m=height)
         ref = model_reference(model, table=table, timing=timing)
@@ -109,16 +110,22 @@ def reproduce(out_dir, *, seed: int = 0, starts: int = 16, timing: str | None = 
         if n == 1:
             # Finding 1 is about the moment the kinematics need, so it is judged on a fit without the pull.
             m1_free = fit(model, ref, options=replace(opts, moment_weight=0.0, starts=1))
-    complete = all(r.success for r in fits.values()) and (m1_free is None or bool(m1_free.success))
+            if not ref.is_winter:
+                # On a subject Model 1's own fit tracks (it is not held at the reference's hip moment), so the
+                # finding's held fit is a second one, with Winter's-reference hold.
+                m1_held = fit(model, ref, options=replace(opts, moment_weight=DEFAULT_MOMENT_WEIGHTS["model1"],
+                                                          starts=1))
+    complete = (all(r.success for r in fits.values()) and (m1_free is None or bool(m1_free.success))
+                and (m1_held is None or bool(m1_held.success)))
     target = out if complete or not holds_good_result(out, summary="reproduce.json") else failed_path(out)
     say("writing tables, figures and findings")
     tmp = make_temp_dir(out.parent, name=out.name)
     try:
         rows = table1_rows(fits)
-        found = findings(fits, m1_free_hip=m1_free)
+        found = findings(fits, m1_free_hip=m1_free, m1_held=m1_held)
         _write_outputs(tmp, fits, rows, found, m1_free, timing=timing, seed=seed, starts=starts, method=method,
                        source=(table.source if table else "winter1991"), times=times,
-                       wall=time.perf_counter() - t0, complete=complete, subject_said=said)
+                       wall=time.perf_counter() - t0, complete=complete, subject_said=said, m1_held=m1_held)
         _permissions(tmp)
         move_dir_into_place(tmp, target)
     finally:
@@ -156,7 +163,7 @@ def _permissions(tmp: Path) -> None:
 
 
 def _write_outputs(tmp: Path, fits, rows, found, m1_free, *, timing, seed, starts, method, source, times, wall,
-                   complete, subject_said=""):
+                   complete, subject_said="", m1_held=None):
     from gaitladder.products.figures import write_figures
     ref_any = next(iter(fits.values())).reference
     winter_ref = ref_any.is_winter
@@ -175,8 +182,14 @@ def _write_outputs(tmp: Path, fits, rows, found, m1_free, *, timing, seed, start
     (tmp / "mechanisms.csv").write_text(mechanisms_csv(fits, winter=winter,
                                                        reference_label="winter" if winter_ref else "reference"))
     whose = "Winter's" if winter_ref else "the subject's reference"
-    preface = note + (f" Model 1's finding is judged against a second Model 1 fit without the pull towards "
-                      f"{whose} moments, so the regulariser cannot decide it.")
+    if winter_ref:
+        preface = note + (f" Model 1's finding is judged against a second Model 1 fit without the pull towards "
+                          f"{whose} moments, so the regulariser cannot decide it.")
+    else:
+        preface = note + (" Model 1's finding compares a Model 1 fit held at the subject's reference hip moment "
+                          f"(moment weight {DEFAULT_MOMENT_WEIGHTS['model1']:g}) with one left free (weight 0); "
+                          "Model 1's own fit in Table 1 tracks at its default weight "
+                          f"{fits[1].options.moment_weight:g}." if 1 in fits else note)
     if not winter_ref:
         own, _ = reference_grf_features(fits)
         preface += (" GRF findings are judged against the subject's own stance-foot GRF in the window"
@@ -200,6 +213,9 @@ def _write_outputs(tmp: Path, fits, rows, found, m1_free, *, timing, seed, start
         "models": sorted(fits), "fit_wall_time_s": times, "total_wall_time_s": wall,
         "m1_unregularised": {"angle_rms_deg": m1_free.angle_rms_deg, "moment_rms_nm": m1_free.moment_rms_nm}
         if m1_free else None,
+        **({"m1_held": {"angle_rms_deg": m1_held.angle_rms_deg, "moment_rms_nm": m1_held.moment_rms_nm}}
+           if m1_held is not None else {}),
+        "moment_weights": {n: r.options.moment_weight for n, r in fits.items()},
         "findings_reproduced": sum(f.reproduced for f in found), "findings": len(found),
         "table1_at_or_below_paper": sum(bool(r["at_or_below_paper"]) for r in rows),
         "table1_compared": sum(r["at_or_below_paper"] is not None for r in rows),

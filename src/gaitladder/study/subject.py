@@ -46,7 +46,9 @@ class SubjectSpec:
         Shared by every model; ``options.seed`` makes the run reproducible.
     models : tuple of int
         Models of the ladder to fit (1-5).
-    timing : {"paper", "natural"}
+    timing : {"paper", "natural"} or None
+        None: each subject's default (``natural`` for a gait trial, ``paper`` for a plain table,
+        :func:`gaitladder.reference.gait_table.default_timing`).
     side : {"right", "left"} or None
         The stance side of the trial (used when a trial holds both).
     group : str or None
@@ -63,7 +65,7 @@ class SubjectSpec:
     height_m: float | None
     options: FitOptions
     models: tuple = MODEL_NUMBERS
-    timing: str = "paper"
+    timing: str | None = "paper"
     side: str | None = None
     group: str | None = None
     stride: int | None = None
@@ -82,7 +84,7 @@ class SubjectSpec:
         if bad or not self.models or len(set(self.models)) != len(self.models):
             raise UserError(f"{where}: models {self.models} must be distinct numbers from "
                             f"{', '.join(map(str, MODEL_NUMBERS))}; e.g. models=(1, 2, 3)")
-        if self.timing not in TIMINGS:
+        if self.timing is not None and self.timing not in TIMINGS:
             raise UserError(f"{where}: unknown timing {self.timing!r}; choose paper or natural")
         if self.side is not None and self.side not in SIDES:
             raise UserError(f"{where}: side {self.side!r} is neither right nor left; give right or left")
@@ -109,6 +111,10 @@ class SubjectModelResult:
         Time of the whole task in its worker, s.
     cpu_time_s : float
         CPU time of the worker process over the task (all its threads), s.
+    held : FitResult or None
+        Model 1 on a reference other than Winter's: a second one-start fit held at the
+        reference's hip moment (Model 1's own fit then tracks at its default weight), which
+        the paper's first finding compares with ``unregularised``. None otherwise.
     """
 
     subject_id: str
@@ -118,6 +124,7 @@ class SubjectModelResult:
     failure: str | None
     wall_time_s: float
     cpu_time_s: float
+    held: FitResult | None = None
 
     @property
     def ok(self) -> bool:
@@ -261,13 +268,13 @@ def run_subject(spec: SubjectSpec, *, model_number: int | None = None):
     _reset_numeric_caches()
     try:
         with single_threaded_blas():
-            main, free = _fit_model(spec, model_number)
+            main, free, held = _fit_model(spec, model_number)
         failure = None
     except Exception as exc:  # one subject's failure must not stop the cohort; its reason is kept
-        main, free, failure = None, None, one_line_reason(exc)
+        main, free, held, failure = None, None, None, one_line_reason(exc)
     return SubjectModelResult(subject_id=spec.subject_id, model_number=model_number, fit=main,
                               unregularised=free, failure=failure, wall_time_s=time.perf_counter() - t0,
-                              cpu_time_s=time.process_time() - c0)
+                              cpu_time_s=time.process_time() - c0, held=held)
 
 
 _NUMERIC_CACHES = (("gaitladder.simulation.simulator", "_spline_map"),
@@ -291,16 +298,21 @@ def _reset_numeric_caches() -> None:
             fn.cache_clear()
 
 
-def _fit_model(spec: SubjectSpec, n: int) -> tuple[FitResult, FitResult | None]:
+def _fit_model(spec: SubjectSpec, n: int) -> tuple[FitResult, FitResult | None, FitResult | None]:
+    from gaitladder.fitting.options import DEFAULT_MOMENT_WEIGHTS
     table = load_subject_table(spec)
     model = build_model(n, mass_kg=float(spec.mass_kg), height_m=float(spec.height_m))
     ref = model_reference(model, table=table, timing=spec.timing)
     main = fit(model, ref, options=spec.options)
-    free = None
+    free = held = None
     if n == 1:
-        # Finding 1 is about the moment the kinematics need, so it is judged on a fit without the pull.
+        # Finding 1 is about the moment the kinematics need, so it is judged on a fit without the pull...
         free = fit(model, ref, options=replace(spec.options, moment_weight=0.0, starts=1))
-    return main, free
+        if not ref.is_winter:
+            # ...against one held at the reference's hip moment, which on a subject is not Model 1's own fit.
+            held = fit(model, ref, options=replace(spec.options, moment_weight=DEFAULT_MOMENT_WEIGHTS["model1"],
+                                                   starts=1))
+    return main, free, held
 
 
 def one_line_reason(exc: BaseException) -> str:
