@@ -4,12 +4,14 @@ Each trial holds one complete stride per leg, so the cohort is four subjects (s2
 and left, Schreiber & Moissenet C1 right and left), all five models. The timing is
 ``paper`` for all: Schreiber & Moissenet's slowest walk has 0.9 s of single support, which
 the models cannot be re-simulated over at its own timing (see test_trial_reproduce.py).
-One start per fit keeps it short.
+One start per fit and Models 1-3 keep it to about a minute; ``GAITLADDER_SLOW=1`` runs all five
+models (about 4 min on 2 busy cores), as quoted in the README.
 """
 from __future__ import annotations
 
 import csv
 import json
+import os
 
 import pytest
 
@@ -17,17 +19,24 @@ from gaitladder.study.statistics import wilson_interval
 from tests.test_study_cohort import gaitladder
 from tests.test_trial_helpers import S2MLAB, S2MLAB_HEIGHT_M, SCHREIBER, need
 
+S2MLAB_MASS_KG = 69.6
+"""s2mLab's body mass, kg: the mean total vertical plate force / g over a whole step (``gaitladder trial``)."""
 STRIDES = {"s2mlab_right": (S2MLAB, "right"), "s2mlab_left": (S2MLAB, "left"),
            "schreiber_right": (SCHREIBER, "right"), "schreiber_left": (SCHREIBER, "left")}
 
 
 def cohort_manifest(path) -> None:
     """The manifest of every complete stride of both trials (one per leg each), grouped by trial."""
-    rows = ["subject_id,trial,height_m,side,group,stride"]
+    rows = ["subject_id,trial,mass_kg,height_m,side,group,stride"]
     for sid, (trial, side) in STRIDES.items():
-        height = S2MLAB_HEIGHT_M if trial == S2MLAB else ""  # Schreiber's file states its own (1.655 m)
-        rows.append(f"{sid},{trial},{height},{side},{sid.split('_')[0]},1")
+        # Schreiber's file states its own subject (67 kg, 1.655 m); s2mLab's none: the mass is the plates' estimate
+        # that 'gaitladder trial' prints for it, the height the tests' stand-in.
+        mass, height = (S2MLAB_MASS_KG, S2MLAB_HEIGHT_M) if trial == S2MLAB else ("", "")
+        rows.append(f"{sid},{trial},{mass},{height},{side},{sid.split('_')[0]},1")
     path.write_text("\n".join(rows) + "\n")
+
+
+MODELS = "1,2,3,4,5" if os.environ.get("GAITLADDER_SLOW") else "1,2,3"
 
 
 def test_cohort_of_every_real_stride_on_two_workers_gives_the_findings_table(tmp_path):
@@ -37,7 +46,7 @@ def test_cohort_of_every_real_stride_on_two_workers_gives_the_findings_table(tmp
     cohort_manifest(manifest)
     out = tmp_path / "cohort"
     code, stdout, err = gaitladder("cohort", manifest, "--out", out, "--workers", 2, "--timing", "paper",
-                                   "--starts", 1, "--no-figures", timeout=900)
+                                   "--starts", 1, "--models", MODELS, "--no-figures", timeout=900)
     assert code == 0, err
     record = json.loads((out / "cohort.json").read_text())
     assert all(t["status"] == "done" for t in record["tasks"].values()), record["tasks"]

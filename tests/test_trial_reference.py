@@ -114,7 +114,6 @@ def test_measured_trunk_and_pelvis_give_the_hat_and_the_thigh(tmp_path):
         _write(tmp_path / "tp.csv", dict(cols, trunk_angle_deg=trunk, pelvis_angle_deg=pelvis), TRIAL_HEADER)))
     p = only_trunk.percent_start + (only_trunk.percent_end - only_trunk.percent_start) * (
         only_trunk.t_s / only_trunk.duration_s)
-    trunk_w = _shifted(trunk, pct, 0.0)
     from gaitladder.reference.gait_table import _periodic_spline
     trunk_w, pelvis_w = _periodic_spline(pct, trunk)(p), _periodic_spline(pct, pelvis)(p)
     deg = lambda ref, s: ref.angles_rad[:, names.index(s)] * DEG_PER_RAD  # noqa: E731
@@ -123,11 +122,15 @@ def test_measured_trunk_and_pelvis_give_the_hat_and_the_thigh(tmp_path):
         assert ref.hat_source.startswith("the measured trunk")
     # Without a pelvis the hip flexion is taken from the HAT; with one, from the pelvis (as the trial defines it):
     # the joint angles come back from the segment angles with that reference.
+    hip_w = _periodic_spline(pct, cols["hip_flexion_deg"])(p)
     for ref, base in ((only_trunk, trunk_w), (both, pelvis_w)):
         back = joint_angles_from_segment_angles(base, deg(ref, "stance_thigh"), deg(ref, "stance_shank"),
                                                 deg(ref, "stance_foot"))
-        np.testing.assert_allclose(back["hip_flexion"], ref.joint_angles_deg["stance_hip_flexion"], atol=1e-9)
+        np.testing.assert_allclose(back["hip_flexion"], hip_w, atol=1e-9)
         np.testing.assert_allclose(back["knee_flexion"], ref.joint_angles_deg["stance_knee_flexion"], atol=1e-9)
+        # The reference's own hip flexion is in the model's convention: the thigh relative to the HAT.
+        np.testing.assert_allclose(ref.joint_angles_deg["stance_hip_flexion"],
+                                   deg(ref, "stance_thigh") - deg(ref, "hat"), atol=1e-9)
     assert "pelvis" in both.hat_source and "HAT + hip" in only_trunk.hat_source
     # The HAT rate is the trunk's time derivative.
     rate = np.gradient(deg(both, "hat"), both.t_s)
@@ -167,3 +170,26 @@ def test_subject_features_replace_winters_in_the_findings_and_table1():
     assert table1_csv(rows, with_paper=False).splitlines()[0] == "quantity,item,unit,model,this_project"
     md = table1_markdown(rows, subject="lab01")
     assert md.startswith("# Table 1: RMS errors from the subject's reference (lab01)") and "/ " not in md
+
+
+def test_reproduce_on_a_trial_defaults_to_its_own_timing_and_subject_and_says_so(tmp_path, capsys):
+    from tests.cli_helpers import run
+    w = load_winter1991()
+    cols = dict(_winter_columns(), grf_anterior_N_per_kg=w.columns["grf_anterior_N_per_kg"],
+                grf_vertical_N_per_kg=w.columns["grf_vertical_N_per_kg"])
+    trial = _write(tmp_path / "lab01.csv", cols, TRIAL_HEADER)
+    code, out, err = run(capsys, "reproduce", "--reference", trial, "--models", "1,2", "--starts", "1",
+                         "--out", tmp_path / "r")
+    assert code == 0, err
+    assert "timing natural (the default for a gait trial" in err
+    assert "70 kg, 1.7 m (mass from the trial file (the C3D SUBJECT group); height from the trial file)" in err
+    table = (tmp_path / "r" / "table1.md").read_text()
+    assert table.startswith("# Table 1: RMS errors from the subject's reference (lab01)")
+    assert "12.5-48.0 % of the stride, the trial's own events" in table and "lab.c3d" in table
+    assert (tmp_path / "r" / "table1.csv").read_text().splitlines()[0] == "quantity,item,unit,model,this_project"
+    findings = (tmp_path / "r" / "findings.md").read_text()
+    assert "against the subject's reference (lab01)" in findings and "below Winter's 111" not in findings
+    import json
+    summary = json.loads((tmp_path / "r" / "reproduce.json").read_text())
+    assert summary["timing"] == "natural" and summary["reference"]["window_pct"] == [12.5, 48.0]
+    assert summary["moment_weights"] == {"1": 0.0, "2": 0.0} and "m1_held" in summary

@@ -45,7 +45,7 @@ def test_ladder_on_a_real_trial_converges_resimulates_and_tracks(tmp_path, name,
     text = (result.out_dir / "table1.md").read_text()
     assert "subject's reference" in text and "/ " not in text.split("|---|")[1]
     findings = (result.out_dir / "findings.md").read_text()
-    assert "111 % BW" not in findings.split("| finding |")[1].split("Winter's 111 % BW")[0]
+    assert "below Winter's 111 % BW" not in findings and "below the subject's own first peak" in findings
     assert "own stance-foot GRF" in findings
 
 

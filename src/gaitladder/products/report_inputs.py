@@ -86,16 +86,34 @@ def write_reproduction_report(d, loaded, out) -> Path:
     from gaitladder.products.figures import FIGURE_FILES
     from gaitladder.products.report import write_report
 
+    from gaitladder.products.report import KeyValues, Section
+
     d = Path(d)
     extra = [csv_table_section(d / "mechanisms.csv", "Mechanisms: GRF features per model")] \
         if (d / "mechanisms.csv").is_file() else []
+    subtitle = f"directory {d}; models {', '.join(f.model.name for f in loaded)}"
+    ref = _reproduction_reference(d)
+    if ref and ref.get("subject") not in (None, "Winter's mean"):
+        # A subject's reproduction says who, from which files, over which window and with which mass and height.
+        subtitle = (f"subject {ref['subject']} ({', '.join(Path(f).name for f in ref.get('files', [])) or 'gait table'}); "
+                    f"single support {ref['window_pct'][0]:.1f}-{ref['window_pct'][1]:.1f} % of the stride; "
+                    f"{ref['mass_kg']:g} kg, {ref['height_m']:g} m ({ref.get('subject_from', '')}); " + subtitle)
+        extra.insert(0, Section("Reference", (KeyValues(title="the subject's reference",
+                                                        items=tuple((k, str(v)) for k, v in ref.items())),)))
     write_report(out, description=[f.model for f in loaded],
                  fits={f"model {f.summary['model_number']}": f.summary for f in loaded},
                  table_md=d / "table1.md", findings_md=d / "findings.md",
                  figures=[(d / FIGURE_FILES[k], FIGURE_CAPTIONS[k]) for k in FIGURE_FILES], sections=extra,
-                 title="gaitladder: reproduction of McGrath, Howard & Baker (2015)",
-                 subtitle=f"directory {d}; models {', '.join(f.model.name for f in loaded)}")
+                 title="gaitladder: reproduction of McGrath, Howard & Baker (2015)", subtitle=subtitle)
     return Path(out)
+
+
+def _reproduction_reference(d: Path) -> dict | None:
+    """The ``reference`` record of a reproduction's reproduce.json (None when absent or unreadable)."""
+    try:
+        return json.loads((d / "reproduce.json").read_text()).get("reference")
+    except (OSError, ValueError, AttributeError):
+        return None
 
 
 # --------------------------------------------------------------------------- cohort directories

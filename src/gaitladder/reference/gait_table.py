@@ -356,7 +356,8 @@ class ModelReference:
     grf_bw_pct : ndarray, shape (N, 2)
         Ground reaction force (x, y), % body weight (NaN where the table has none).
     joint_angles_deg : dict of str to ndarray, shape (N,)
-        ``stance_hip_flexion`` etc.: Winter's joint angles in the window.
+        ``stance_hip_flexion`` etc.: the table's joint angles in the window, the hip flexion in the
+        model's convention (thigh relative to the HAT; a trial's own is relative to its pelvis).
     joint_angle_sd_deg : dict of str to ndarray, shape (N,)
         Their SD where known, NaN elsewhere.
     grf_y_sd_bw_pct : ndarray, shape (N,)
@@ -530,6 +531,9 @@ def model_reference(model: ModelDescription, *, table: GaitTable | None = None, 
             jangles[f"{leg}_{name}"] = joint(leg, name)
             jsd[f"{leg}_{name}"] = (_column_at(table, f"{name}_sd_deg", pct + shift[leg], allow_gaps=True)
                                     if leg == "stance" or not own_swing else np.full_like(pct, np.nan))
+        # In the model's convention (thigh relative to the HAT), which the fit's joint angles use: the table's
+        # hip flexion is relative to its pelvis where one is given.
+        jangles[f"{leg}_hip_flexion"] = seg_deg[(f"{leg}_thigh", 0)] - seg_deg[("hat", 0)]
     grf_sd = _column_at(table, "grf_vertical_sd_N_per_kg", pct, allow_gaps=True) / GRAVITY_MPS2 * 100.0
     splines = {
         "angles": CubicSpline(t, angles, axis=0),
