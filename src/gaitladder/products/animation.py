@@ -14,12 +14,9 @@ from pathlib import Path
 import shutil
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
 
 from gaitladder.errors import InputError
 from gaitladder.storage.atomic import atomic_path
-from gaitladder.products.figures import model_colour, model_label
 
 GHOST_COLOUR = "0.55"
 DEFAULT_FPS = 100.0
@@ -246,6 +243,12 @@ def _build(result, reference, times, *, number, grf_scale_m_per_bw, ghost_offset
            width_px=DEFAULT_WIDTH_PX):
     """The figure and an ``update(frame_index)`` that draws that frame (no file written)."""
     model = result.model
+    # Plotting is imported here, not at module level: the command line reads DEFAULT_FPS at start-up and
+    # must not pay matplotlib's import for every sub-command.
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from gaitladder.products.figures import model_colour, model_label
     colour = model_colour(number)
     poses, ghosts, labels = [], [], []
     for t in times:
