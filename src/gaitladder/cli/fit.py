@@ -5,7 +5,7 @@ import argparse
 
 from gaitladder.cli.registry import (DEFAULT_NODES, EXIT_NOT_CONVERGED, EXIT_OK, Ui, add_model_argument,
                                      add_out_argument, add_subject_arguments, add_timing_argument, bounded,
-                                     build_subject_model, check_phase, node_count, stride_seconds, subcommand,
+                                     check_phase, node_count, stride_seconds, subcommand,
                                      subject)
 from gaitladder.errors import InputError
 from gaitladder.storage import limits
