@@ -124,6 +124,11 @@ class Solution:
     start_costs: tuple
 
 
+LONG_WINDOW_S = 0.5
+"""Single support longer than this (s) is said to be the likely cause of a re-simulation that deviates: the
+fits of a 0.355 s window re-simulate within 0.01 deg, of a 0.90 s one (slow walking) not within 0.1 deg."""
+
+
 def finish(model, reference, opts, sol: Solution, wall_s: float, phase_held: str | None) -> FitResult:
     """Re-simulate ``sol`` with the plain simulator and measure it; the deviation check adds a warning."""
     moments = MomentSchedule(joints=model.moment_joints, times_s=node_times(reference.duration_s, opts.n_nodes),
@@ -142,9 +147,15 @@ def finish(model, reference, opts, sol: Solution, wall_s: float, phase_held: str
         warnings.append(fit_warning("resimulation_failed", "the re-simulation of the fitted variables failed: "
                                     f"{getattr(sim, 'message', 'it stopped early')}"))
     if deviation > RESIM_TOLERANCE_DEG:
+        fix = "refine the mesh (n_intervals)"
+        if reference.duration_s > LONG_WINDOW_S:
+            # Single support is unstable: over a long window the forward simulation amplifies differences far
+            # below the transcription's accuracy (a slow walker's 0.9 s: about 4e6-fold in Model 2).
+            fix = (f"the window is {reference.duration_s:.2f} s long and the forward simulation of single support "
+                   "amplifies tiny differences over it; map it onto the paper's 0.36 s (--timing paper)")
         warnings.append(fit_warning(
             "resimulation_deviates", f"re-simulation deviates from the optimiser's trajectory by {deviation:.3f} deg "
-            f"(> {RESIM_TOLERANCE_DEG} deg): refine the mesh (n_intervals)", time_s=at, value=deviation))
+            f"(> {RESIM_TOLERANCE_DEG} deg): {fix}", time_s=at, value=deviation))
     if not sol.success:
         warnings.append(fit_warning("not_converged", f"the optimiser did not converge: {sol.status}"))
     success = bool(sol.success and sim_ok)
