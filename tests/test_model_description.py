@@ -97,7 +97,7 @@ def test_structure_sees_a_changed_zero_pattern():
 
 
 def test_ladder_registry_builds_every_rung():
-    assert MODEL_NUMBERS == (1, 2, 3, 4, 5) == tuple(RUNGS)
+    assert MODEL_NUMBERS == (1, 2, 3, 4, 5, 6) == tuple(RUNGS)
     for n in MODEL_NUMBERS:
         m = build_model(n, mass_kg=80.0, height_m=1.8)
         assert m.name == f"model{n}" and abs(m.total_mass_kg - 80.0) < 1e-9

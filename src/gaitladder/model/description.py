@@ -106,12 +106,19 @@ class Transition:
         ``"continuous"`` (positions and velocities carried over, a newly freed
         segment starting at its locked angle, at rest) or ``"impact"`` (a rigid
         impact at the new contact).
+    swap : bool
+        The legs exchange roles at this transition (a half-stride model closed by
+        left-right symmetry): the state is relabelled through
+        ``ModelDescription.swap_pairs`` before the reset (see
+        :mod:`gaitladder.dynamics.swap`), so ``to_phase`` names its contacts
+        after the swap.
     """
 
     from_phase: str
     to_phase: str
     event: str
     reset: str = "continuous"
+    swap: bool = False
 
     @property
     def condition(self) -> str:
@@ -160,6 +167,10 @@ class ModelDescription:
         ``"pinned"``: the root joint is fixed at ``root_origin_m``. ``"free"``:
         a planar floating base; the root joint's world position (``root_x``,
         ``root_y``, m) are generalised coordinates, first in ``q``.
+    swap_pairs : tuple of (str, str)
+        Left-right pairs of segments (stance, swing) exchanged by a ``swap``
+        transition; empty for a model without one. Needs a free root whose
+        segment is in a pair.
     """
 
     name: str
@@ -172,6 +183,7 @@ class ModelDescription:
     mass_kg: float | None = None
     height_m: float | None = None
     root: str = "pinned"
+    swap_pairs: tuple = ()
 
     def __post_init__(self):
         validate_description(self)
@@ -252,11 +264,14 @@ class ModelDescription:
                         "contacts": [{"segment": c.segment, "point": c.point} for c in p.contacts]}
                        for p in self.phases],
             "transitions": [{"from_phase": t.from_phase, "to_phase": t.to_phase, "condition": t.event,
-                             "event": t.event, "reset": t.reset} for t in self.transitions],
+                             "event": t.event, "reset": t.reset, **({"swap": True} if t.swap else {})}
+                            for t in self.transitions],
             "foot_contact": None if self.foot_contact is None else {
                 "segment": self.foot_contact.segment, "heel_m": list(self.foot_contact.heel_m),
                 "mtp_m": list(self.foot_contact.mtp_m)},
             "moments": list(self.moment_joints),
+            # Only a model with a swap map carries the key: the descriptions of Models 1-5 stay as they were.
+            **({"swap_pairs": [list(p) for p in self.swap_pairs]} if self.swap_pairs else {}),
         }
 
     @classmethod
@@ -292,11 +307,12 @@ class ModelDescription:
                         "contacts": [{"segment": c.segment, "point": c.point} for c in p.contacts]}
                        for p in self.phases],
             "transitions": [{"from_phase": t.from_phase, "to_phase": t.to_phase, "event": t.event,
-                             "reset": t.reset} for t in self.transitions],
+                             "reset": t.reset, **({"swap": True} if t.swap else {})} for t in self.transitions],
             "foot_contact": None if self.foot_contact is None else {
                 "segment": self.foot_contact.segment, "heel_nonzero": nz(self.foot_contact.heel_m),
                 "mtp_nonzero": nz(self.foot_contact.mtp_m)},
             "gravity_nonzero": self.gravity_mps2 != 0.0,
+            **({"swap_pairs": [list(p) for p in self.swap_pairs]} if self.swap_pairs else {}),
         }
 
 
@@ -323,7 +339,8 @@ def _from_dict(cls, d: Mapping) -> ModelDescription:
               contacts=tuple(Contact(segment=c["segment"], point=c["point"]) for c in p.get("contacts", ())))
         for p in d["phases"])
     transitions = tuple(Transition(from_phase=t["from_phase"], to_phase=t["to_phase"],
-                                   event=t.get("event", t.get("condition")), reset=t.get("reset", "continuous"))
+                                   event=t.get("event", t.get("condition")), reset=t.get("reset", "continuous"),
+                                   swap=bool(t.get("swap", False)))
                         for t in d["transitions"])
     fc = d.get("foot_contact")
     foot = None if fc is None else FootContact(segment=fc["segment"], heel_m=_vec(fc["heel_m"]),
@@ -331,13 +348,15 @@ def _from_dict(cls, d: Mapping) -> ModelDescription:
     optional = {k: (None if d.get(k) is None else float(d[k])) for k in ("mass_kg", "height_m")}
     return cls(name=d["model"], segments=segments, phases=phases, transitions=transitions,
                gravity_mps2=float(d["gravity_mps2"]), root_origin_m=_vec(d["root_origin_m"]), foot_contact=foot,
-               root=d.get("root", "pinned"), **optional)
+               root=d.get("root", "pinned"), swap_pairs=tuple(tuple(p) for p in d.get("swap_pairs", ())),
+               **optional)
 
 
 def validate_description(d: ModelDescription) -> None:
     """Raise ValueError naming the first structural problem of a description."""
     _validate_segments(d)
     _validate_phases(d)
+    _validate_swap(d)  # before the transitions: a swap transition's event is checked through the swap
     _validate_transitions(d)
     if d.root not in ROOT_KINDS:
         raise ValueError(f"model {d.name}: root must be one of {', '.join(ROOT_KINDS)}, got {d.root!r}")
@@ -392,6 +411,32 @@ def _validate_phases(d: ModelDescription) -> None:
             if c.point not in seg.points_m:
                 raise ValueError(f"model {d.name}: phase {p.name!r} has a contact on unknown landmark {c.point!r} "
                                  f"of segment {c.segment!r}; its landmarks are {', '.join(seg.points_m) or 'none'}")
+
+
+def _validate_swap(d: ModelDescription) -> None:
+    seen: set[str] = set()
+    for pair in d.swap_pairs:
+        if len(pair) != 2 or any(_segment_or_none(d, n) is None for n in pair):
+            raise ValueError(f"model {d.name}: swap pair {pair!r} must name two segments of the model")
+        if seen & set(pair) or pair[0] == pair[1]:
+            raise ValueError(f"model {d.name}: a segment may appear in one swap pair only, got {d.swap_pairs!r}")
+        seen |= set(pair)
+    if any(t.swap for t in d.transitions):
+        if not d.swap_pairs:
+            raise ValueError(f"model {d.name}: a swap transition needs swap_pairs (the left-right segment pairs)")
+        if d.root != "free" or d.segments[0].name not in seen:
+            raise ValueError(f"model {d.name}: a swap transition needs a free root whose segment is in a swap pair "
+                             "(the root moves to the other foot)")
+
+
+def swapped_name(model, segment: str) -> str:
+    """The segment that takes the role of ``segment`` after a swap (itself when it has no partner)."""
+    for a, b in model.swap_pairs:
+        if segment == a:
+            return b
+        if segment == b:
+            return a
+    return segment
 
 
 def _validate_transitions(d: ModelDescription) -> None:

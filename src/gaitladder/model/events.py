@@ -69,13 +69,22 @@ def _needs_foot_contact(model, transition):
     return None
 
 
+def contacts_after(model, transition) -> tuple:
+    """The contacts of ``transition.to_phase`` named as before the transition (relabelled back through a swap)."""
+    contacts = tuple(model.phase(transition.to_phase).contacts)
+    if not getattr(transition, "swap", False):
+        return contacts
+    from gaitladder.model.description import Contact, swapped_name
+    return tuple(Contact(segment=swapped_name(model, c.segment), point=c.point) for c in contacts)
+
+
 def _new_contacts(model, transition):
     before = set(model.phase(transition.from_phase).contacts)
-    return [c for c in model.phase(transition.to_phase).contacts if c not in before]
+    return [c for c in contacts_after(model, transition) if c not in before]
 
 
 def _lost_contacts(model, transition):
-    after = set(model.phase(transition.to_phase).contacts)
+    after = set(contacts_after(model, transition))
     return [c for c in model.phase(transition.from_phase).contacts if c not in after]
 
 
@@ -94,7 +103,7 @@ def _needs_one_lost_contact(model, transition):
 
 
 def new_contact(model, transition):
-    """The contact that ``transition`` adds (for ``heel_strike``)."""
+    """The contact that ``transition`` adds (for ``heel_strike``), named as in ``from_phase``."""
     return _new_contacts(model, transition)[0]
 
 

@@ -17,8 +17,8 @@ from typing import Callable
 from gaitladder.conventions import GRAVITY_MPS2
 from gaitladder.frozen import FrozenMap
 from gaitladder.model.anthropometry import Anthropometry, winter_anthropometry
-from gaitladder.model.description import (FootContact, ModelDescription, Phase, Segment, Transition, Vec2)
-from gaitladder.model.events import COP_REACHES_MTP
+from gaitladder.model.description import (Contact, FootContact, ModelDescription, Phase, Segment, Transition, Vec2)
+from gaitladder.model.events import COP_REACHES_MTP, HEEL_STRIKE, TOE_OFF
 
 
 @dataclass(frozen=True)
@@ -183,16 +183,64 @@ def _footed(a: Anthropometry, *, heel_rise: bool, swing_leg: bool) -> dict:
                 foot_contact=FootContact(segment="stance_foot", heel_m=heel, mtp_m=mtp))
 
 
+STRIDE_PHASES = ("loading", "flat_double", "foot_flat", "heel_rise")
+"""Model 6's phases over half a stride, from the stance (reference) heel strike to the swing heel strike."""
+
+STRIDE_CLOSURE = ("half stride + left-right swap: the stance leg runs from its heel strike (0 %) to the swing "
+                  "leg's heel strike (50 %); the swap transition exchanges the legs' roles, so the second half "
+                  "is the first with the legs relabelled (left-right symmetry, as Moco's and gait2d's 2-D "
+                  "walking examples): half the unknowns of a full stride, and periodicity is one constraint")
+"""How Model 6 closes the gait cycle (printed by ``describe``)."""
+
+SWAP_PAIRS = (("stance_foot", "swing_foot"), ("stance_shank", "swing_shank"), ("stance_thigh", "swing_thigh"))
+"""Model 6's left-right segment pairs (stance, swing); the HAT maps to itself."""
+
+
+def _stride(a: Anthropometry) -> dict:
+    """Model 6: Model 5's segments on a free root, both feet touching the ground; half a stride closed by the swap.
+
+    Phases (contacts are pins of heel / MTP landmarks):
+
+    * ``loading`` (double support): the stance foot rolls on its heel, the swing (trailing) foot on its MTP;
+    * ``flat_double``: the stance MTP has come down (foot flat), the trailing foot is still on its MTP;
+    * ``foot_flat`` (single support): the trailing foot has left the ground (toe-off);
+    * ``heel_rise`` (single support): the stance heel's load has fallen to zero and it rises about the MTP,
+      as in Models 4-5 (the COP has reached the MTP);
+
+    then the swing heel strikes and the legs swap: ``loading`` again with the roles exchanged.
+    Touch-downs (``heel_strike`` of the stance MTP and of the swing heel) use the rigid ``impact`` reset:
+    it is the only reset consistent with a rigid pin whatever the landmark's velocity; a fit constrains
+    the landmark to touch down at rest (Winter's heel strike is soft: the ensemble GRF has no impulsive
+    transient), so there the impulse is zero and the state continuous. Lift-offs are ``continuous``.
+    """
+    parts = _footed(a, heel_rise=True, swing_leg=True)
+    s_heel, s_mtp = Contact("stance_foot", "heel"), Contact("stance_foot", "mtp")
+    w_mtp = Contact("swing_foot", "mtp")
+    phases = (Phase(name="loading", contacts=(s_heel, w_mtp)),
+              Phase(name="flat_double", contacts=(s_heel, s_mtp, w_mtp)),
+              Phase(name="foot_flat", contacts=(s_heel, s_mtp)),
+              Phase(name="heel_rise", contacts=(s_mtp,)))
+    transitions = (Transition("loading", "flat_double", HEEL_STRIKE, reset="impact"),
+                   Transition("flat_double", "foot_flat", TOE_OFF),
+                   Transition("foot_flat", "heel_rise", TOE_OFF),
+                   Transition("heel_rise", "loading", HEEL_STRIKE, reset="impact", swap=True))
+    return dict(segments=parts["segments"], phases=phases, transitions=transitions,
+                foot_contact=parts["foot_contact"], root="free", swap_pairs=SWAP_PAIRS)
+
+
 RUNGS: dict[int, Rung] = {
     1: Rung(1, "inverted pendulum + HAT, hip moment", _model1),
     2: Rung(2, "+ knee", _model2),
     3: Rung(3, "+ static foot and ankle moment", lambda a: _footed(a, heel_rise=False, swing_leg=False)),
     4: Rung(4, "+ heel rise about the metatarsal head", lambda a: _footed(a, heel_rise=True, swing_leg=False)),
     5: Rung(5, "+ swing leg", lambda a: _footed(a, heel_rise=True, swing_leg=True)),
+    6: Rung(6, "+ double support: the whole stride, both feet on the ground (free root, contact pins)", _stride),
 }
 """Model number -> :class:`Rung`, in ladder order."""
 
 MODEL_NUMBERS = tuple(RUNGS)
+PAPER_MODELS = (1, 2, 3, 4, 5)
+"""The paper's single-support ladder (the default of ``reproduce``)."""
 MODEL_TITLES = {n: r.title for n, r in RUNGS.items()}
 
 PAPER_SUBJECT = FrozenMap({"mass_kg": 80.0, "height_m": 1.8})

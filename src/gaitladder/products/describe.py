@@ -34,6 +34,18 @@ def contralateral_leg(model, anthro) -> dict:
                      f"(HAT alone {sg['hat'].mass_kg:.3f} kg), COM and inertia those of the pair")}
 
 
+def root_detail(model) -> dict:
+    """The root segment, whether its position is free, each phase's contacts, and how the stride is closed (JSON-able)."""
+    from gaitladder.model.ladder import STRIDE_CLOSURE
+    root = model.segments[0]
+    at_origin = [k for k, v in root.points_m.items() if math.hypot(*v) < 1e-12]
+    return {"root_segment": root.name, "root_joint_landmark": at_origin[0] if at_origin else None,
+            "root_position_free": model.root == "free",
+            "phase_contacts": {p.name: [{"segment": c.segment, "landmark": c.point} for c in p.contacts]
+                               for p in model.phases},
+            "stride": STRIDE_CLOSURE if model.swap_pairs else None}
+
+
 def _foot(anthro) -> dict:
     return {"ankle_height_m": anthro.ankle_height_m, "heel_to_ankle_m": anthro.heel_to_ankle_m,
             "ankle_to_mtp_m": anthro.ankle_to_mtp_m, "foot_length_m": anthro.foot_length_m}
@@ -43,6 +55,8 @@ def description_dict(model, *, title: str, subject_said: str) -> dict:
     """``model.to_dict()`` plus the title, subject, total mass (kg), contralateral leg and anthropometry used."""
     anthro = winter_anthropometry(mass_kg=model.mass_kg, height_m=model.height_m)
     d = model.to_dict()
+    if model.root == "free" or model.swap_pairs:  # Models 1-5 keep their keys exactly
+        d.update(root_detail(model))
     d.update({"title": title, "subject": subject_said, "total_mass_kg": model.total_mass_kg,
               "contralateral_leg": contralateral_leg(model, anthro)["contralateral_leg"],
               "anthropometry": {"source": ANTHROPOMETRY_SOURCE, "segments": anthro.table(), **_foot(anthro)}})
@@ -63,8 +77,12 @@ def description_lines(model, *, number: int, title: str, subject_said: str) -> l
            f"subject: {mass:g} kg, {height:g} m -- {subject_said}",
            f"frame: +x forward, +y up, gravity {model.gravity_mps2:g} m/s^2 in -y; coordinates are absolute "
            "segment angles, anticlockwise from upright standing (gaitladder.conventions)",
-           f"root: {root.name} pivots on the ground at ({model.root_origin_m[0]:.4f}, "
-           f"{model.root_origin_m[1]:.4f}) m" + (f", its {at_origin[0]} point" if at_origin else ""),
+           (f"root: {root.name} pivots on the ground at ({model.root_origin_m[0]:.4f}, "
+            f"{model.root_origin_m[1]:.4f}) m" + (f", its {at_origin[0]} point" if at_origin else ""))
+           if model.root == "pinned" else
+           (f"root: {root.name}, free in the plane: its joint" + (f" (its {at_origin[0]} point)" if at_origin else "")
+            + " has world position root_x, root_y (m), the first generalised coordinates; the ground holds the "
+              "body only through each phase's contacts (pins, Lagrange multipliers)"),
            "",
            "segments (tree order; joint position in the parent's local frame, COM in the segment's own "
            "local frame, m; inertia about the COM):",
@@ -107,11 +125,23 @@ def _phase_lines(model) -> list[str]:
     out = []
     for ph in model.phases:
         locked = ", ".join(f"{k} at {v * DEG_PER_RAD:g} deg" for k, v in ph.locked_rad.items())
-        out.append(f"  {ph.name}: locks {locked or 'nothing'}; free: {', '.join(model.free_segments(ph.name))}")
+        line = f"  {ph.name}: locks {locked or 'nothing'}; free: {', '.join(model.free_segments(ph.name))}"
+        if ph.contacts:
+            line += "; contacts (pinned on the ground): " + ", ".join(f"{c.segment}.{c.point}" for c in ph.contacts)
+        out.append(line)
     for t in model.transitions:
-        out.append(f"  {t.from_phase} -> {t.to_phase} when {t.condition} (the centre of pressure reaches the "
-                   "metatarsal head)" if t.condition == "cop_reaches_mtp" else
-                   f"  {t.from_phase} -> {t.to_phase} when {t.condition}")
+        if t.condition == "cop_reaches_mtp":
+            out.append(f"  {t.from_phase} -> {t.to_phase} when {t.condition} (the centre of pressure reaches the "
+                       "metatarsal head)")
+            continue
+        line = f"  {t.from_phase} -> {t.to_phase} when {t.condition}"
+        if model.root == "free":
+            line += f", reset {t.reset}" + (", legs swapped" if t.swap else "")
+        out.append(line)
+    if model.swap_pairs:
+        from gaitladder.model.ladder import STRIDE_CLOSURE
+        out.append(f"  stride: {STRIDE_CLOSURE}; swap pairs: "
+                   + ", ".join(f"{a} <-> {b}" for a, b in model.swap_pairs))
     return out
 
 

@@ -236,6 +236,11 @@ class ModelReference:
         Where ``moments_nm`` came from: ``table``, or ``inverse dynamics`` when the
         table has no joint moments (the model's Newton-Euler inverse dynamics of the
         reference kinematics, with locked segments held at their locked angle).
+    foot_grf_bw_pct : mapping of str to ndarray (N, 2), or None
+        Each foot segment's own GRF (x, y), % body weight, for a model with both
+        feet on the ground (Model 6: the stance foot is the table's leg, the
+        swing foot the same curves shifted by 50 %); ``grf_bw_pct`` is then their
+        sum. None for Models 1-5.
     """
 
     model: ModelDescription
@@ -254,6 +259,7 @@ class ModelReference:
     source: str
     moments_source: str
     _splines: dict
+    foot_grf_bw_pct: dict | None = None
 
     def at(self, t_s):
         """Angles (rad), velocities (rad/s) and moments (N*m) at times ``t_s``: arrays (len(t), S), (len(t), S), (len(t), m)."""
@@ -267,8 +273,34 @@ class ModelReference:
         names = self.model.segment_names
         free = self.model.free_segments(phase)
         ang, vel = self.angles_rad[0], self.velocities_rps[0]
+        if self.model.root == "free":
+            return self._contact_initial_state(phase)
         return InitialState(angles_rad={s: float(ang[names.index(s)]) for s in free},
                             velocities_rps={s: float(vel[names.index(s)]) for s in free})
+
+    def _contact_initial_state(self, phase: str):
+        """A free base's start: the reference pose moved the least onto the phase's contacts, at rest there.
+
+        The root joint starts at x = 0 and the height that puts the contacts on
+        the ground; the angles change by the least-norm correction that puts
+        every contact at y = 0 (:func:`gaitladder.simulation.state.consistent_state`),
+        the velocities by the projection that stops the contacts.
+        """
+        from gaitladder.dynamics.lagrange import derive
+        from gaitladder.simulation.simulator import InitialState
+        from gaitladder.simulation.state import consistent_state
+        eq = derive(self.model, phase)
+        names = self.model.segment_names
+        ang, vel = self.angles_rad[0], self.velocities_rps[0]
+        q = np.array([0.0 if c in ("root_x", "root_y") else ang[names.index(c)] for c in eq.coordinates])
+        qd = np.array([0.0 if c in ("root_x", "root_y") else vel[names.index(c)] for c in eq.coordinates])
+        if "root_y" in eq.coordinates and eq.contacts:  # first the height alone, then the least-norm correction
+            pos, _ = eq.constraint_residuals_fn(q, qd, np.zeros(2 * len(eq.contacts)))
+            q[eq.coordinates.index("root_y")] -= float(np.asarray(pos).ravel()[1])
+        if eq.contacts:
+            q, qd = consistent_state(eq, q, qd)
+        return InitialState(angles_rad=dict(zip(eq.coordinates, map(float, q))),
+                            velocities_rps=dict(zip(eq.coordinates, map(float, qd))))
 
 
 def _periodic_spline(pct, values):
@@ -280,22 +312,43 @@ def _periodic_spline(pct, values):
     return CubicSpline(p3, v3, bc_type="not-a-knot")
 
 
+HALF_STRIDE_PCT = (0.0, 50.0)
+"""Model 6's window, % of the stance leg's stride: its heel strike to the other heel strike (closed by the swap)."""
+
+
+def reference_window_pct(model: ModelDescription) -> tuple[float, float]:
+    """The window of ``model``'s reference, % of stride: single support, or the half stride of a swap model."""
+    if model.swap_pairs:
+        return HALF_STRIDE_PCT
+    return SINGLE_SUPPORT_START_PCT, SINGLE_SUPPORT_END_PCT
+
+
 def model_reference(model: ModelDescription, *, table: GaitTable | None = None, timing: str = "paper",
                     sample_interval_s: float = 0.001) -> ModelReference:
-    """Convert ``table`` (default Winter 1991) into ``model``'s reference over single support."""
+    """Convert ``table`` (default Winter 1991) into ``model``'s reference over its window.
+
+    The window is single support (10-50 %) for Models 1-5 and the half stride
+    (0-50 %, both feet) for Model 6 (:func:`reference_window_pct`). ``paper``
+    timing runs the stride at the paper's rate (40 % of the stride in 0.36 s),
+    ``natural`` at the table's own stride time.
+    """
     if timing not in TIMINGS:
         raise GaitTableError(f"unknown timing {timing!r}; choose paper or natural")
     if model.mass_kg is None:
         raise GaitTableError(f"model {model.name} has no body mass; build it with mass_kg and height_m")
     table = table or load_winter1991()
-    window = SINGLE_SUPPORT_END_PCT - SINGLE_SUPPORT_START_PCT
-    duration = PAPER_DURATION_S if timing == "paper" else table.stride_time_s * window / 100.0
+    single = SINGLE_SUPPORT_END_PCT - SINGLE_SUPPORT_START_PCT
+    pct_per_s = single / PAPER_DURATION_S if timing == "paper" else 100.0 / table.stride_time_s
+    start_pct, end_pct = reference_window_pct(model)
+    window = end_pct - start_pct
+    duration = (PAPER_DURATION_S if timing == "paper" else table.stride_time_s * window / 100.0) \
+        if window == single else window / pct_per_s
     pct_per_s = window / duration
     n = int(math.floor(duration / sample_interval_s + 1e-9))
     t = np.arange(n + 1) * sample_interval_s
     if duration - t[-1] > 1e-12:  # the simulator's grid: every interval, and the end point
         t = np.append(t, duration)
-    pct = SINGLE_SUPPORT_START_PCT + pct_per_s * t
+    pct = start_pct + pct_per_s * t
     cols = table.columns
     spl = {c: _periodic_spline(cols["percent_stride"], cols[c]) for c in REQUIRED_COLUMNS[1:]}
 
@@ -322,8 +375,17 @@ def model_reference(model: ModelDescription, *, table: GaitTable | None = None, 
     if moments.size and not np.all(np.isfinite(moments)):
         moments = _inverse_dynamics_moments(model, t, angles, velocities, moments)
         moments_source = "inverse dynamics"
-    grf = np.column_stack([_column_at(table, "grf_anterior_N_per_kg", pct),
-                           _column_at(table, "grf_vertical_N_per_kg", pct)]) / GRAVITY_MPS2 * 100.0
+    def foot_grf(shift):
+        return np.column_stack([_column_at(table, "grf_anterior_N_per_kg", pct + shift),
+                                _column_at(table, "grf_vertical_N_per_kg", pct + shift)]) / GRAVITY_MPS2 * 100.0
+
+    grf = foot_grf(0.0)
+    feet = None
+    if model.swap_pairs:  # both feet: the other foot is the same curve half a stride later
+        fc = model.foot_contact.segment
+        from gaitladder.model.description import swapped_name
+        feet = {fc: grf, swapped_name(model, fc): foot_grf(50.0)}
+        grf = feet[fc] + feet[swapped_name(model, fc)]
     jangles, jsd = {}, {}
     for leg, shift in (("stance", 0.0), ("swing", 50.0)):
         for name in ("hip_flexion", "knee_flexion", "ankle_dorsiflexion"):
@@ -336,10 +398,11 @@ def model_reference(model: ModelDescription, *, table: GaitTable | None = None, 
         "moments": CubicSpline(t, moments, axis=0),
     }
     return ModelReference(
-        model=model, timing=timing, duration_s=duration, percent_start=SINGLE_SUPPORT_START_PCT,
-        percent_end=SINGLE_SUPPORT_END_PCT, t_s=t, angles_rad=angles, velocities_rps=velocities,
+        model=model, timing=timing, duration_s=duration, percent_start=start_pct,
+        percent_end=end_pct, t_s=t, angles_rad=angles, velocities_rps=velocities,
         moments_nm=moments, grf_bw_pct=grf, joint_angles_deg=jangles, joint_angle_sd_deg=jsd,
-        grf_y_sd_bw_pct=grf_sd, source=table.source, moments_source=moments_source, _splines=splines)
+        grf_y_sd_bw_pct=grf_sd, source=table.source, moments_source=moments_source, _splines=splines,
+        foot_grf_bw_pct=feet)
 
 
 def _inverse_dynamics_moments(model, t, angles, velocities, moments):

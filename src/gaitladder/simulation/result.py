@@ -8,6 +8,7 @@ import casadi as ca
 import numpy as np
 
 from gaitladder.conventions import DEG_PER_RAD
+from gaitladder.frozen import FrozenMap
 from gaitladder.dynamics.lagrange import OUTPUT_NAMES
 from gaitladder.model.description import ModelDescription
 from gaitladder.simulation.events import ground_height_m, world_point
@@ -67,6 +68,14 @@ class SimulationResult:
         root, the ``root_x``, ``root_y`` coordinates on a free base.
     root_velocity_mps : ndarray, shape (N, 2), or None
         Its velocity, m/s (zero for a pinned root).
+    foot_grf_n : mapping of str to ndarray (N, 2), or None
+        For a model with contact pins: the ground's force (x, y; N) on each
+        segment that has contacts in some phase (Model 6: each foot), from the
+        contacts' Lagrange multipliers; zero where it is off the ground. Their
+        sum is ``grf_n``. None for a pinned root.
+    foot_cop_x_m : mapping of str to ndarray (N,), or None
+        Each such segment's centre of pressure, m: its contacts' x weighted by
+        their vertical forces (NaN off the ground or where its vertical force is ~0).
     """
 
     model: ModelDescription
@@ -90,6 +99,8 @@ class SimulationResult:
     message: str = "the end of the duration was reached"
     root_m: np.ndarray | None = None
     root_velocity_mps: np.ndarray | None = None
+    foot_grf_n: object = None
+    foot_cop_x_m: object = None
 
     @property
     def success(self) -> bool:
@@ -191,6 +202,37 @@ def _heel_fn(eq) -> ca.Function:
     return ca.Function("heel_y", [q], [world_point(eq, q, fc.segment, fc.heel_m)[1]])
 
 
+def contact_segments(model) -> tuple:
+    """Segments with a contact in some phase, in tree order (Model 6: the two feet)."""
+    used = {c.segment for p in model.phases for c in p.contacts}
+    return tuple(s for s in model.segment_names if s in used)
+
+
+def foot_loads(eq, q, qd, tau, segments, body_weight_n: float):
+    """Per segment: GRF (N, 2), N, and COP x (N,), m, at the samples ``q``, ``qd`` (N, n), ``tau`` (N, m) of ``eq``'s phase.
+
+    From the contacts' multipliers (:func:`gaitladder.dynamics.constraints.contact_functions`);
+    a segment without a contact in this phase carries zero force and has no COP.
+    """
+    size = q.shape[0]
+    force = {s: np.zeros((size, 2)) for s in segments}
+    moment = {s: np.zeros(size) for s in segments}
+    if eq.contacts and size:
+        rows = np.asarray(eq.contact_outputs_fn.map(size)(q.T, qd.T, tau.T), dtype=float)
+        names = eq.contact_output_names
+        for c in eq.model.phase(eq.phase).contacts:
+            key = f"{c.segment}.{c.point}"
+            fx, fy = rows[names.index(f"{key}.grf_x_N")], rows[names.index(f"{key}.grf_y_N")]
+            force[c.segment] += np.column_stack([fx, fy])
+            moment[c.segment] += rows[names.index(f"{key}.cop_x_m")] * fy
+    cop = {}
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for s in segments:
+            fy = force[s][:, 1]
+            cop[s] = np.where(np.abs(fy) > 1e-6 * body_weight_n, moment[s] / fy, np.nan)
+    return force, cop
+
+
 def assemble(model, run: Run, moments, rtol, atol, method) -> SimulationResult:
     """The :class:`SimulationResult` of an integrator's :class:`Run`: every segment, GRF, COP, energies, warnings."""
     names = model.segment_names
@@ -199,6 +241,9 @@ def assemble(model, run: Run, moments, rtol, atol, method) -> SimulationResult:
             "tau": [np.empty((0, m))], "out": [np.empty((0, len(OUTPUT_NAMES)))], "heel": [np.empty(0)],
             "flat": [np.empty(0, dtype=bool)], "ground": [np.empty(0, dtype=bool)],
             "root": [np.empty((0, 2))], "root_v": [np.empty((0, 2))]}
+    feet = contact_segments(model) if model.root == "free" else ()
+    bw = model.total_mass_kg * model.gravity_mps2
+    foot_rows = {f: ([np.empty((0, 2))], [np.empty(0)]) for f in feet}
     fc = model.foot_contact
     phases = []
     for piece in run.pieces:
@@ -220,11 +265,15 @@ def assemble(model, run: Run, moments, rtol, atol, method) -> SimulationResult:
                                               bool(model.phase(eq.phase).contacts))),
                            *zip(("root", "root_v"), _root_motion(piece, model))):
             rows[key].append(value)
+        if feet:
+            force, cop = foot_loads(eq, piece.states[:, :n], piece.states[:, n:], tau, feet, bw)
+            for f in feet:
+                foot_rows[f][0].append(force[f])
+                foot_rows[f][1].append(cop[f])
         phases += [eq.phase] * piece.t_s.size
     cat = {k: np.concatenate(v) for k, v in rows.items()}
     out = cat["out"]
     grf = out[:, 0:2]
-    bw = model.total_mass_kg * model.gravity_mps2
     with np.errstate(divide="ignore", invalid="ignore"):
         cop = np.where(np.abs(grf[:, 1]) > 1e-6 * bw, out[:, 2] / grf[:, 1], np.nan) + model.root_origin_m[0]
     warnings = physical_warnings(model, cat["t"], grf, cop, cat["ground"], cat["flat"], cat["ang"],
@@ -235,4 +284,6 @@ def assemble(model, run: Run, moments, rtol, atol, method) -> SimulationResult:
         com_m=out[:, 3:5], kinetic_energy_j=out[:, 5], potential_energy_j=out[:, 6],
         phase=tuple(phases), events=tuple(run.events), warnings=warnings,
         rtol=rtol, atol=atol, method=method, status=run.status, message=run.message,
-        root_m=cat["root"], root_velocity_mps=cat["root_v"])
+        root_m=cat["root"], root_velocity_mps=cat["root_v"],
+        foot_grf_n=FrozenMap({f: np.concatenate(v[0]) for f, v in foot_rows.items()}) if feet else None,
+        foot_cop_x_m=FrozenMap({f: np.concatenate(v[1]) for f, v in foot_rows.items()}) if feet else None)

@@ -85,8 +85,16 @@ def reset(transition, old_eq, new_eq, y) -> np.ndarray:
     ``"continuous"``: every coordinate keeps its value and rate; a segment
     freed by the transition starts at its locked angle, at rest, so no
     impulse acts and the energy is continuous. ``"impact"``: positions kept,
-    rates from :func:`impact_velocities`.
+    rates from :func:`impact_velocities`. A ``swap`` transition first
+    relabels the state through the left-right swap map
+    (:func:`gaitladder.dynamics.swap.swap_state`), then applies its reset.
     """
+    if getattr(transition, "swap", False):
+        from gaitladder.dynamics.swap import swap_state
+        q, qd = swap_state(old_eq, new_eq, y[:old_eq.n], y[old_eq.n:])
+        if transition.reset == "impact":
+            qd = impact_velocities(new_eq, q, qd)
+        return np.concatenate([q, qd])
     if transition.reset == "impact":
         n = new_eq.n
         return np.concatenate([y[:n], impact_velocities(new_eq, y[:n], y[n:])])
@@ -109,3 +117,43 @@ def impact_velocities(eq, q, qd_minus) -> np.ndarray:
     solve). Kinetic energy cannot increase.
     """
     return np.asarray(eq.impact_fn(q, qd_minus)[0], dtype=float).ravel()
+
+
+def consistent_state(eq, q, qd, *, iterations: int = 50, tol_m: float = 1e-13):
+    """The state nearest ``(q, qd)`` (n,) that satisfies ``eq``'s contacts: every contact landmark on the ground (y = 0), at rest.
+
+    Positions by Gauss-Newton steps of least norm on the contacts' heights
+    (their x stays where it is: a pin holds the x it touched down at);
+    velocities by the orthogonal projection of ``qd`` onto the null space of the
+    contact Jacobian (every contact row's velocity zero). For an initial state
+    of a contact phase, whose pins must hold exactly at t = 0. Rad, rad/s; m,
+    m/s for a free root.
+
+    Raises ValueError when the contacts cannot be reached (the Newton steps do
+    not converge to ``tol_m``).
+    """
+    import casadi as ca
+    from gaitladder.dynamics.constraints import contact_rows
+    rows = contact_rows(eq.model, eq.phase)
+    n = eq.n
+    qs, qds = ca.SX.sym("q", n), ca.SX.sym("qd", n)
+    count = len(eq.contacts)
+    pos, vel = eq.constraint_residuals_fn(qs, qds, ca.SX.zeros(2 * count))
+    pick = [2 * i + (0 if ax == "x" else 1) for i, _, _, ax in rows]
+    heights = ca.vertcat(*[pos[2 * i + 1] for i in range(count)])
+    fn = ca.Function("contact_heights", [qs], [heights, ca.jacobian(heights, qs)])
+    jac_fn = ca.Function("contact_jacobian", [qs], [ca.jacobian(ca.vertcat(*[vel[k] for k in pick]), qds)])
+    q = np.asarray(q, dtype=float).copy()
+    for _ in range(iterations):
+        h, jh = (np.asarray(v, dtype=float) for v in fn(q))
+        h = h.ravel()
+        if np.max(np.abs(h)) <= tol_m:
+            break
+        q -= np.linalg.lstsq(jh, h, rcond=None)[0]
+    else:
+        raise ValueError(f"the contacts of phase {eq.phase} cannot all be put on the ground from this state; "
+                         "start nearer a pose with them on the ground")
+    jac = np.asarray(jac_fn(q), dtype=float)
+    qd = np.asarray(qd, dtype=float)
+    qd = qd - jac.T @ np.linalg.solve(jac @ jac.T, jac @ qd)
+    return q, qd

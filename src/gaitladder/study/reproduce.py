@@ -21,6 +21,7 @@ from gaitladder.storage.atomic import (discard, failed_path, holds_good_result, 
 from gaitladder.storage.formats import _jsonable
 from gaitladder.storage.versions import versions
 from gaitladder.model.description import MODEL_NUMBERS, PAPER_SUBJECT, build_model
+from gaitladder.model.ladder import PAPER_MODELS
 from gaitladder.reference.gait_table import GaitTable, model_reference
 from gaitladder.storage.fit_dir import write_fit_dir
 from gaitladder.products.tables import (findings, findings_markdown, grf_features, mechanisms_csv, table1_csv, table1_markdown,
@@ -57,7 +58,7 @@ class ReproduceResult:
 
 
 def reproduce(out_dir, *, seed: int = 0, starts: int = 16, timing: str = "paper", method: str = "collocation",
-              models=MODEL_NUMBERS, table: GaitTable | None = None, mass_kg: float | None = None,
+              models=PAPER_MODELS, table: GaitTable | None = None, mass_kg: float | None = None,
               height_m: float | None = None, progress: Callable[[str], None] | None = None,
               max_iter: int | None = None) -> ReproduceResult:
     """Fit each model and write the reproduction into ``out_dir`` (see :data:`OUTPUT_FILES` and ``model<N>/``).

@@ -21,6 +21,7 @@ from pathlib import Path
 from gaitladder.errors import UserError
 from gaitladder.fitting import FitOptions, FitResult, fit
 from gaitladder.model.description import MODEL_NUMBERS, build_model
+from gaitladder.model.ladder import PAPER_MODELS
 from gaitladder.reference.gait_table import TIMINGS, GaitTable, load_gait_table, model_reference, parse_gait_table
 
 TRIAL_SUFFIXES = (".csv", ".c3d")
@@ -62,7 +63,7 @@ class SubjectSpec:
     mass_kg: float | None
     height_m: float | None
     options: FitOptions
-    models: tuple = MODEL_NUMBERS
+    models: tuple = PAPER_MODELS
     timing: str = "paper"
     side: str | None = None
     group: str | None = None
