@@ -133,7 +133,7 @@ def test_simulate_zero_moments_files(capsys, tmp_path):
     expected = (["t_s"] + [f"{s}_deg" for s in model.segment_names] + [f"{s}_dps" for s in model.segment_names]
                 + ["stance_ankle_moment_Nm", "stance_knee_moment_Nm", "stance_hip_moment_Nm",
                    "grf_x_bw_pct", "grf_y_bw_pct", "cop_x_m", "com_x_m", "com_y_m",
-                   "kinetic_energy_J", "potential_energy_J", "phase"])
+                   "kinetic_energy_J", "potential_energy_J", "root_x_m", "root_y_m", "phase"])
     assert header == expected == list(trajectory_columns(model))
     traj = read_trajectory_csv(out_dir / "trajectory.csv")
     assert traj.t_s.size == 361

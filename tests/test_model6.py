@@ -211,3 +211,25 @@ def test_the_swap_transition_lands_the_swing_heel_and_restarts_loading(model6):
     names = model6.segment_names
     for a, b in model6.swap_pairs:
         assert abs(res.angles_rad[after, names.index(a)] - res.angles_rad[before, names.index(b)]) < 0.02
+
+
+def test_trajectory_csv_has_the_root_and_each_foot(model6, double_support):
+    from gaitladder.storage.formats import trajectory_columns, trajectory_table
+    cols = trajectory_table(double_support)
+    assert tuple(cols) == trajectory_columns(model6)
+    for foot in ("stance_foot", "swing_foot"):
+        assert {f"grf_{foot}_x_bw_pct", f"grf_{foot}_y_bw_pct", f"cop_{foot}_x_m"} <= set(cols)
+    for axis in ("x", "y"):
+        np.testing.assert_allclose(cols[f"grf_stance_foot_{axis}_bw_pct"] + cols[f"grf_swing_foot_{axis}_bw_pct"],
+                                   cols[f"grf_{axis}_bw_pct"], atol=1e-6)
+    np.testing.assert_allclose(cols["root_x_m"], double_support.root_m[:, 0])
+    five = trajectory_table(simulate(build_model(2, mass_kg=80.0, height_m=1.8),
+                                     moments=MomentSchedule.zeros(("stance_knee", "stance_hip"), duration_s=0.01,
+                                                                  n_nodes=4),
+                                     initial=InitialState(angles_rad={"stance_shank": 0.1, "stance_thigh": 0.0,
+                                                                      "hat": 0.0},
+                                                          velocities_rps={"stance_shank": 0.0, "stance_thigh": 0.0,
+                                                                          "hat": 0.0}),
+                                     duration_s=0.01))
+    assert not any(c.startswith("grf_stance") for c in five)  # Models 1-5: no per-foot columns ...
+    np.testing.assert_array_equal(five["root_x_m"], 0.0)  # ... and the pinned root's constant position

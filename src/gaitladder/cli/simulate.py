@@ -10,7 +10,7 @@ from gaitladder.errors import InputError
 def _simulate_arguments(p):
     # Not add_model_argument: with --fit the model comes from the fit directory.
     p.add_argument("--model", "-m", type=model_number, metavar="N",
-                   help="model of the ladder, 1-5 (required unless --fit)")
+                   help="model of the ladder, 1-6 (required unless --fit)")
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--moments", metavar="FILE", help="moments.csv: t_s and one <joint>_moment_Nm column per joint")
     src.add_argument("--zero-moments", action="store_true", help="all joint moments zero")
@@ -46,7 +46,7 @@ def run_simulate(args, ui: Ui) -> int:
     if args.fit:
         return _simulate_fit(args, ui)
     if args.model is None:
-        raise InputError("simulate needs --model N (1-5); or give --fit DIR to re-run a fit")
+        raise InputError("simulate needs --model N (1-6); or give --fit DIR to re-run a fit")
     duration = DEFAULT_DURATION_S if args.duration is None else args.duration
     timing = args.timing or "paper"
     # Every input and the output location are checked before anything is computed or printed.
@@ -64,10 +64,12 @@ def run_simulate(args, ui: Ui) -> int:
         initial = read_initial_state_json(args.initial, model, start)
         initial_source = str(args.initial)
     else:
-        initial = model_reference(model, timing=timing).initial_state(start)
+        ref = model_reference(model, timing=timing)
+        initial = ref.initial_state(start)
         initial_source = f"winter_reference(timing={timing}, t=0)"
-        ui.note(f"no --initial given: starting from Winter's reference at the start of single support "
-                f"(10 % of the stride, timing {timing}), phase {start}")
+        where = "the start of single support" if not model.swap_pairs else "the stance heel strike"
+        ui.note(f"no --initial given: starting from Winter's reference at {where} "
+                f"({ref.percent_start:g} % of the stride, timing {timing}), phase {start}")
     ui.progress(f"simulating {model.name} for {duration:g} s")
     result = _simulate(model, moments, initial, duration, phase)
     extra = {

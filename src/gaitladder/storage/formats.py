@@ -18,7 +18,10 @@ Formats (also in the README):
     for every segment; ``<joint>_moment_Nm``; ``grf_x_bw_pct``, ``grf_y_bw_pct``
     (ground reaction force on the body, % body weight); ``cop_x_m``;
     ``com_x_m``, ``com_y_m``; ``kinetic_energy_J``, ``potential_energy_J``;
-    ``phase``. An empty field means "not known" (NaN), e.g. the COP where the
+    ``root_x_m``, ``root_y_m`` (world position of the root joint: constant for a
+    pinned root); for a model with contact pins (Model 6), per foot segment
+    ``grf_<foot>_x_bw_pct``, ``grf_<foot>_y_bw_pct``, ``cop_<foot>_x_m`` (the
+    ``grf_*_bw_pct`` columns stay the total); ``phase``. An empty field means "not known" (NaN), e.g. the COP where the
     vertical GRF is ~0, or the columns a reference does not have.
 ``summary.json``
     Model, subject, duration, events with their times, warnings, integrator
@@ -54,8 +57,17 @@ TIME_TOLERANCE_S = 1e-6
 """How far (s) a node time in moments.csv may be from its equally spaced value (files carry rounded times)."""
 
 TRAJECTORY_TAIL_COLUMNS = ("grf_x_bw_pct", "grf_y_bw_pct", "cop_x_m", "com_x_m", "com_y_m",
-                           "kinetic_energy_J", "potential_energy_J", "phase")
-"""The columns of trajectory.csv after the angles, rates and moments, in order."""
+                           "kinetic_energy_J", "potential_energy_J", "root_x_m", "root_y_m", "phase")
+"""The columns of trajectory.csv after the angles, rates and moments, in order (per-foot columns go before ``phase``)."""
+
+
+def foot_columns(model: ModelDescription) -> tuple[str, ...]:
+    """Per-foot trajectory.csv columns of a model with contact pins (empty for a pinned root)."""
+    from gaitladder.simulation.result import contact_segments
+    if model.root != "free":
+        return ()
+    return tuple(c for f in contact_segments(model)
+                 for c in (f"grf_{f}_x_bw_pct", f"grf_{f}_y_bw_pct", f"cop_{f}_x_m"))
 
 REFERENCE_PHASE = "reference"
 """The ``phase`` column value of a reference written in the trajectory.csv format."""
@@ -283,11 +295,11 @@ def trajectory_columns(model: ModelDescription) -> tuple[str, ...]:
     """The trajectory.csv header for ``model``, in order."""
     names = model.segment_names
     return (("t_s",) + tuple(f"{s}_deg" for s in names) + tuple(f"{s}_dps" for s in names)
-            + moment_columns(model) + TRAJECTORY_TAIL_COLUMNS)
+            + moment_columns(model) + TRAJECTORY_TAIL_COLUMNS[:-1] + foot_columns(model) + ("phase",))
 
 
 def _table(model, *, t_s, angles_rad, velocities_rps, moments_nm, grf_bw_pct, cop_x_m, com_m,
-           kinetic_energy_j, potential_energy_j, phase) -> dict:
+           kinetic_energy_j, potential_energy_j, phase, root_m=None, foot_grf_bw_pct=None, foot_cop_x_m=None) -> dict:
     """Columns of trajectory.csv as arrays (float) and the phase as a tuple of str."""
     n = len(t_s)
     cols = {"t_s": np.round(np.asarray(t_s, dtype=float), 12)}  # 0.001 * k prints as 0.207, not 0.20700000000000002
@@ -307,8 +319,20 @@ def _table(model, *, t_s, angles_rad, velocities_rps, moments_nm, grf_bw_pct, co
         "com_x_m": com[:, 0], "com_y_m": com[:, 1],
         "kinetic_energy_J": np.asarray(kinetic_energy_j, dtype=float),
         "potential_energy_J": np.asarray(potential_energy_j, dtype=float),
-        "phase": tuple(phase),
     })
+    root = (np.broadcast_to(np.asarray(model.root_origin_m, dtype=float), (n, 2)) if root_m is None
+            else np.asarray(root_m, dtype=float))
+    cols.update({"root_x_m": root[:, 0], "root_y_m": root[:, 1]})
+    nan = np.full(n, np.nan)
+    for c in foot_columns(model):
+        foot = c[4:-9] if c.startswith("grf_") else c[4:-6]
+        if c.startswith("grf_"):
+            values = (foot_grf_bw_pct or {}).get(foot)
+            cols[c] = nan if values is None else np.asarray(values, dtype=float)[:, 0 if c.endswith("_x_bw_pct") else 1]
+        else:
+            values = (foot_cop_x_m or {}).get(foot)
+            cols[c] = nan if values is None else np.asarray(values, dtype=float)
+    cols["phase"] = tuple(phase)
     assert tuple(cols) == trajectory_columns(model)
     return cols
 
@@ -319,7 +343,10 @@ def trajectory_table(result) -> dict:
                   velocities_rps=result.velocities_rps, moments_nm=result.moments_nm,
                   grf_bw_pct=np.asarray(result.grf_n) / result.body_weight_n * 100.0,
                   cop_x_m=result.cop_x_m, com_m=result.com_m, kinetic_energy_j=result.kinetic_energy_j,
-                  potential_energy_j=result.potential_energy_j, phase=result.phase)
+                  potential_energy_j=result.potential_energy_j, phase=result.phase, root_m=result.root_m,
+                  foot_grf_bw_pct=None if result.foot_grf_n is None else
+                  {f: np.asarray(v) / result.body_weight_n * 100.0 for f, v in result.foot_grf_n.items()},
+                  foot_cop_x_m=result.foot_cop_x_m)
 
 
 def reference_table(reference) -> dict:
@@ -334,7 +361,9 @@ def reference_table(reference) -> dict:
     return _table(reference.model, t_s=reference.t_s, angles_rad=reference.angles_rad,
                   velocities_rps=reference.velocities_rps, moments_nm=reference.moments_nm,
                   grf_bw_pct=reference.grf_bw_pct, cop_x_m=nan, com_m=np.column_stack([nan, nan]),
-                  kinetic_energy_j=nan, potential_energy_j=nan, phase=(REFERENCE_PHASE,) * n)
+                  kinetic_energy_j=nan, potential_energy_j=nan, phase=(REFERENCE_PHASE,) * n,
+                  root_m=None if reference.model.root == "pinned" else np.column_stack([nan, nan]),
+                  foot_grf_bw_pct=getattr(reference, "foot_grf_bw_pct", None))
 
 
 def trajectory_rows(result) -> list[dict]:
@@ -533,7 +562,7 @@ def write_simulation_dir(result, path, *, extra: Mapping | None = None) -> Path:
 
 __all__ = [
     "moment_columns", "moments_csv_text", "write_moments_csv", "read_moments_csv", "read_initial_state_json",
-    "initial_state_json_text", "write_initial_state_json", "trajectory_columns", "trajectory_table",
+    "initial_state_json_text", "write_initial_state_json", "trajectory_columns", "foot_columns", "trajectory_table",
     "reference_table", "trajectory_rows", "table_csv_text", "trajectory_csv_text", "write_trajectory_csv",
     "write_reference_csv", "Trajectory", "read_trajectory_csv", "summary_dict", "summary_json_text",
     "write_summary_json", "write_simulation_dir", "TRAJECTORY_TAIL_COLUMNS", "REFERENCE_PHASE", "TIME_TOLERANCE_S",
