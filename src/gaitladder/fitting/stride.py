@@ -1,0 +1,393 @@
+"""The half-stride tracking fit of a swap model (Model 6): multi-phase Hermite-Simpson collocation with contact multipliers, unilateral and friction constraints, and the swap periodicity.
+
+Each phase of the half stride (``loading``, ``flat_double``, ``foot_flat``,
+``heel_rise``) has its own mesh of ``intervals[k]`` equal intervals and a free
+duration; the durations add up to the reference's half stride, so the switch
+times are decision variables. At every point the decision variables are
+``q, q', q''`` (root position m, segment angles rad), the joint moments
+(N*m, scaled by body mass) and the phase's contact multipliers ``lambda`` (N).
+
+Constraints (the model's data decide which):
+
+* dynamics at acceleration level with the multipliers:
+  ``M q'' + Phi_q^T lambda - f = 0`` and ``Phi_q q'' + (d/dt Phi_q) q' = 0``
+  (:func:`gaitladder.dynamics.constraints.contact_functions`); the contacts'
+  heights and velocities are constrained only where a contact starts (a
+  touch-down; the start's contacts are the end's through the swap), which
+  with the acceleration rows is not redundant (IPOPT dislikes redundant
+  equalities);
+* touch-down (``heel_strike``): the landmark reaches the ground at rest
+  (height and velocity zero), so the model's plastic impact has zero impulse
+  and the state is continuous across it -- Winter's heel strike is soft;
+* lift-off (``toe_off``): the released contact's vertical force is zero at
+  the end of its phase;
+* every contact's vertical force >= 0, each foot's ``|F_x| <= mu F_y``
+  (``mu = 0.8``); a foot's COP is then between its pinned heel and MTP (its
+  vertical forces are non-negative), inside the foot; landmarks not in
+  contact stay at or above the ground;
+* periodicity: the state at the swing heel strike, mapped through the swap
+  (:mod:`gaitladder.dynamics.swap`), is the state at the start, except the
+  root's x (the step); the moments at the end are the swapped moments at the
+  start; the start's root x is 0.
+
+Cost: the time mean of squared angle errors (rad^2) against the reference, of
+each foot's GRF error (fraction of body weight)^2 weighted by ``grf_weight``,
+and of the squared moments (per body mass and height) weighted by ``effort_weight``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import time
+
+import casadi as ca
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+from gaitladder.dynamics.constraints import contact_rows
+from gaitladder.dynamics.lagrange import derive
+from gaitladder.dynamics.swap import moment_swap, swap_function_p
+from gaitladder.frozen import FrozenMap
+from gaitladder.model.description import swapped_name
+from gaitladder.model.events import HEEL_STRIKE, TOE_OFF, lost_contact, new_contact
+from gaitladder.simulation.state import consistent_state
+
+FRICTION_COEFFICIENT = 0.8
+"""Coulomb bound |F_x| <= mu F_y of each foot (dimensionless)."""
+DEFAULT_INTERVALS = FrozenMap({"loading": 4, "flat_double": 3, "foot_flat": 10, "heel_rise": 10})
+"""Mesh intervals per phase of the half stride."""
+DEFAULT_SWITCH_PCT = (8.0, 12.0, 34.0)
+"""Initial guess of the switch times, % of the stride: foot flat, contralateral toe-off, heel rise."""
+
+
+@dataclass(frozen=True)
+class StrideOptions:
+    """Options of :func:`fit_stride` (keyword-only; no physical defaults beyond the friction bound stated above).
+
+    Attributes
+    ----------
+    intervals : mapping of phase name to int
+    grf_weight : float
+        Weight of each foot's GRF error (fraction of body weight)^2 against the angle error (rad^2).
+    effort_weight : float
+        Weight of the squared moments, (N*m / (kg m))^2.
+    switch_guess_pct : (3,) tuple of float
+        Initial switch times, % of the stride.
+    tol : float
+        IPOPT tolerance.
+    max_iter : int
+    """
+
+    intervals: FrozenMap = field(default_factory=lambda: DEFAULT_INTERVALS)
+    grf_weight: float = 0.5
+    effort_weight: float = 1e-4
+    switch_guess_pct: tuple = DEFAULT_SWITCH_PCT
+    tol: float = 1e-6
+    max_iter: int = 500
+
+
+@dataclass(frozen=True)
+class StrideFit:
+    """A solved half stride.
+
+    Attributes
+    ----------
+    model : ModelDescription
+    t_s : ndarray (P,)
+        Point times, s (a switch point appears once, in the phase it ends).
+    phase : tuple of str (P,)
+    q, qd, qdd : ndarray (P, n)
+        Coordinates ``root_x, root_y`` (m) and segment angles (rad) in ``model.segment_names`` order; rates and
+        accelerations.
+    moments_nm : ndarray (P, m)
+    foot_grf_n : mapping of foot segment to ndarray (P, 2)
+        Each foot's GRF from its multipliers, N (zero off the ground).
+    switch_times_s : tuple of float
+    success : bool
+    message : str
+    iterations : int
+    solve_time_s : float
+        Wall time of the IPOPT solve (construction excluded), s.
+    """
+
+    model: object
+    t_s: np.ndarray
+    phase: tuple
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    moments_nm: np.ndarray
+    foot_grf_n: FrozenMap
+    switch_times_s: tuple
+    success: bool
+    message: str
+    iterations: int
+    solve_time_s: float
+
+    @property
+    def angles_rad(self) -> np.ndarray:
+        return self.q[:, 2:]
+
+
+def _feet(model) -> tuple:
+    return (model.foot_contact.segment, swapped_name(model, model.foot_contact.segment))
+
+
+class _Stride:
+    """The NLP of a half stride (one subject: the equations with its numbers bound)."""
+
+    def __init__(self, model, reference, opts: StrideOptions):
+        self.model, self.ref, self.opts = model, reference, opts
+        self.phases = tuple(p.name for p in model.phases)
+        self.eqs = [derive(model, p) for p in self.phases]
+        self.n = self.eqs[0].n
+        self.m = len(model.moment_joints)
+        self.T = float(reference.duration_s)
+        self.bw = float(model.total_mass_kg * model.gravity_mps2)
+        self.feet = _feet(model)
+        self.x, self.lbx, self.ubx, self.x0 = [], [], [], []
+        self.g, self.lbg, self.ubg = [], [], []
+        self._build()
+
+    def _var(self, shape, lb, ub, guess):
+        v = ca.MX.sym(f"v{len(self.x)}", *shape)
+        self.x.append(ca.vec(v))
+        self.lbx.append(np.broadcast_to(lb, shape).ravel(order="F"))
+        self.ubx.append(np.broadcast_to(ub, shape).ravel(order="F"))
+        self.x0.append(np.broadcast_to(guess, shape).ravel(order="F"))
+        return v
+
+    def _eq(self, e):
+        self._ineq(e, 0.0, 0.0)
+
+    def _ineq(self, e, lb, ub):
+        e = ca.vec(e)
+        self.g.append(e)
+        self.lbg.append(np.full(e.numel(), lb))
+        self.ubg.append(np.full(e.numel(), ub))
+
+    def _reference_functions(self):
+        """Angles (S,) and per-foot GRF (4,: stance x, y, swing x, y; fractions of BW) of the reference at time t (MX)."""
+        ref = self.ref
+        t = ref.t_s
+        grid = np.linspace(0.0, self.T, 101)
+        ang = CubicSpline(t, ref.angles_rad, axis=0)(grid)
+        feet = np.column_stack([ref.foot_grf_bw_pct[f] for f in self.feet]) / 100.0
+        grf = CubicSpline(t, feet, axis=0)(grid)
+        vals = np.column_stack([ang, grf])
+        return ca.interpolant("stride_reference", "linear", [grid], vals.ravel(order="C").tolist())
+
+    def _guess(self, t):
+        """Guess of q, qd, qdd (n,) at times t from the reference (root at the start's consistent position)."""
+        ang, vel = self.ref.at(t)[:2]
+        acc = CubicSpline(self.ref.t_s, self.ref.velocities_rps, axis=0)(t, 1)
+        return ang, vel, acc
+
+    def _build(self):
+        model, opts, n, m = self.model, self.opts, self.n, self.m
+        names = model.segment_names
+        mass = float(model.total_mass_kg)
+        tau_scale = mass * float(model.height_m)
+        refun = self._reference_functions()
+        eq0 = self.eqs[0]
+        start = self.ref.initial_state(self.phases[0])
+        q_start = np.array([start.angles_rad[c] for c in eq0.coordinates])
+        qd_start = np.array([start.velocities_rps[c] for c in eq0.coordinates])
+        pct = np.array(opts.switch_guess_pct) / 100.0 / 0.5 * self.T
+        edges = np.concatenate([[0.0], pct, [self.T]])
+        durations = [self._var((1, 1), 0.01 * self.T, self.T, edges[k + 1] - edges[k])
+                     for k in range(len(self.phases))]
+        self._eq(sum(durations) - self.T)
+        self.blocks = []
+        cost = 0
+        prev = None
+        t0 = 0
+        first_q = first_qd = first_tau = None
+        for k, (name, eq) in enumerate(zip(self.phases, self.eqs)):
+            N = int(opts.intervals[name])
+            P = 2 * N + 1
+            tg = np.linspace(edges[k], edges[k + 1], P)
+            ga, gv, gd = self._guess(tg)
+            gq = np.vstack([np.full(P, q_start[0]), np.full(P, q_start[1]), ga.T])
+            gqd = np.vstack([np.zeros((2, P)), gv.T])
+            gqdd = np.vstack([np.zeros((2, P)), gd.T])
+            if k == 0:
+                gq[:, 0], gqd[:, 0] = q_start, qd_start
+            Q = self._var((n, P), -np.inf, np.inf, gq)
+            QD = self._var((n, P), -np.inf, np.inf, gqd) * 5.0
+            QDD = self._var((n, P), -np.inf, np.inf, gqdd / 50.0) * 50.0
+            TAU = self._var((m, P), -6.0, 6.0, self.ref.at(tg)[2].T / tau_scale) * tau_scale
+            rows = contact_rows(model, name)
+            r = len(rows)
+            LAM = self._var((r, P), -np.inf, np.inf, 0.0) * self.bw
+            # dynamics with multipliers, at acceleration level
+            res = eq.contact_implicit.map(P)(Q, QD, QDD, TAU, LAM)
+            self._eq(res[:n, :] / tau_scale)
+            self._eq(res[n:, :])
+            # Hermite-Simpson
+            h = durations[k] / N
+            ia, im, ib = list(range(0, P - 1, 2)), list(range(1, P, 2)), list(range(2, P, 2))
+            self._eq(Q[:, im] - (Q[:, ia] + Q[:, ib]) / 2 - h / 8 * (QD[:, ia] - QD[:, ib]))
+            self._eq((QD[:, im] - (QD[:, ia] + QD[:, ib]) / 2 - h / 8 * (QDD[:, ia] - QDD[:, ib])) / 5.0)
+            self._eq(Q[:, ib] - Q[:, ia] - h / 6 * (QD[:, ia] + 4 * QD[:, im] + QD[:, ib]))
+            self._eq((QD[:, ib] - QD[:, ia] - h / 6 * (QDD[:, ia] + 4 * QDD[:, im] + QDD[:, ib])) / 5.0)
+            # forces: unilateral, friction per foot
+            fx = {f: 0 for f in self.feet}
+            fy = {f: 0 for f in self.feet}
+            for j, (_, seg, _, ax) in enumerate(rows):
+                force = -LAM[j, :]
+                if ax == "y":
+                    self._ineq(force / self.bw, 0.0, np.inf)
+                    fy[seg] = fy[seg] + force
+                else:
+                    fx[seg] = fx[seg] + force
+            for f in self.feet:
+                if isinstance(fy[f], ca.MX):
+                    mu = FRICTION_COEFFICIENT
+                    self._ineq((mu * fy[f] - fx[f]) / self.bw, 0.0, np.inf)
+                    self._ineq((mu * fy[f] + fx[f]) / self.bw, 0.0, np.inf)
+            # landmarks not in contact stay above the ground
+            pts = eq.points_fn.map(P)(Q)
+            in_contact = {(c.segment, c.point) for c in model.phase(name).contacts}
+            for f in self.feet:
+                for lm in ("heel", "mtp"):
+                    if (f, lm) not in in_contact:
+                        self._ineq(_row(pts, eq, eq.point_names.index(f"{f}.{lm}")), 0.0, np.inf)
+            # contact heights and velocities where a contact starts
+            if k == 0:
+                # The start's contacts are the end's (through the swap): constrained there, not twice.
+                first_q, first_qd, first_tau = Q[:, 0], QD[:, 0], TAU[:, 0]
+                self._eq(Q[0, 0])  # the start's root x: fixes the translation
+            else:
+                pq, pqd, ptau, peq = prev
+                self._eq(Q[:, 0] - pq)
+                self._eq((QD[:, 0] - pqd) / 5.0)
+                self._eq((TAU[:, 0] - ptau) / tau_scale)
+                t = model.transition_from(self.phases[k - 1])
+                if t.event == HEEL_STRIKE:
+                    c = new_contact(model, t)
+                    self._landing(eq, Q[:, 0], QD[:, 0], c, axes=("y",) if self._second_on_segment(name, c) else
+                                  ("x", "y"))
+            # event at the end of the phase
+            t = model.transition_from(name)
+            if t.event == TOE_OFF and not t.swap:
+                c = lost_contact(model, t)
+                j = [i for i, (_, seg, pt, ax) in enumerate(rows) if seg == c.segment and pt == c.point and ax == "y"]
+                self._eq(LAM[j[0], P - 1] / self.bw)
+            # cost: Simpson quadrature of the tracking integrand over time / T
+            tpts = ca.vertcat(*[t0 + durations[k] * i / (P - 1) for i in range(P)]).T
+            refv = refun(tpts)  # (S + 4, P)
+            ang_err = Q[2:, :] - refv[:len(names), :]
+            grf_model = ca.vertcat(*[ca.vertcat(fx[f] if isinstance(fx[f], ca.MX) else ca.MX.zeros(1, P),
+                                                fy[f] if isinstance(fy[f], ca.MX) else ca.MX.zeros(1, P))
+                                     for f in self.feet]) / self.bw
+            grf_err = grf_model - refv[len(names):, :]
+            integrand = (ca.sum1(ang_err ** 2) + opts.grf_weight * ca.sum1(grf_err ** 2)
+                         + opts.effort_weight * ca.sum1((TAU / tau_scale) ** 2))
+            w = np.zeros(P)
+            for i in range(N):
+                w[2 * i:2 * i + 3] += np.array([1.0, 4.0, 1.0]) / 6.0
+            cost = cost + ca.mtimes(integrand, ca.DM(w)) * h / self.T
+            self.blocks.append((name, Q, QD, QDD, TAU, LAM, rows, durations[k], P))
+            prev = (Q[:, -1], QD[:, -1], TAU[:, -1], eq)
+            t0 = t0 + durations[k]
+        # the swing heel strike: it lands at rest, then the swap closes the half stride
+        last = model.transition_from(self.phases[-1])
+        pq, pqd, ptau, peq = prev
+        self._landing(peq, pq, pqd, new_contact(model, last), axes=("x", "y"))
+        swap = swap_function_p(peq, eq0)
+        qs, qds = swap(pq, pqd, ca.DM(peq.params))
+        self._eq(qs[1:] - first_q[1:])
+        self._eq((qds - first_qd) / 5.0)
+        index, sign = moment_swap(model)
+        self._eq((ca.vertcat(*[sign[i] * ptau[int(index[i])] for i in range(m)]) - first_tau) / tau_scale)
+        self.durations = durations
+        self.nlp = {"x": ca.vertcat(*self.x), "f": cost, "g": ca.vertcat(*self.g)}
+        self.lbx, self.ubx = np.concatenate(self.lbx), np.concatenate(self.ubx)
+        self.x0 = np.concatenate(self.x0)
+        self.lbg, self.ubg = np.concatenate(self.lbg), np.concatenate(self.ubg)
+
+    def _second_on_segment(self, phase, contact) -> bool:
+        rows = contact_rows(self.model, phase)
+        return not any(seg == contact.segment and pt == contact.point and ax == "x" for _, seg, pt, ax in rows)
+
+    def _landing(self, eq, q, qd, contact, *, axes):
+        """The landmark on the ground (y = 0) at rest (velocity zero along ``axes``)."""
+        pos, vel = self._point(eq, q, qd, contact.segment, contact.point)
+        self._eq(pos[1])
+        for ax in axes:
+            self._eq(vel[0 if ax == "x" else 1])
+
+    def _point(self, eq, q, qd, segment, landmark):
+        key = (eq.phase, segment, landmark)
+        fns = getattr(self, "_point_fns", {})
+        self._point_fns = fns
+        if key not in fns:
+            qs, qds = ca.SX.sym("q", eq.n), ca.SX.sym("qd", eq.n)
+            p = eq.points_fn(qs)[:, eq.point_names.index(f"{segment}.{landmark}")]
+            fns[key] = ca.Function("pt", [qs, qds], [p, ca.jtimes(p, qs, qds)])
+        return fns[key](q, qd)
+
+
+def _row(pts, eq, j):
+    """The height row (1, P) of landmark column ``j`` of mapped ``points_fn`` output (2, L*P)."""
+    L = len(eq.point_names)
+    P = pts.shape[1] // L
+    return ca.horzcat(*[pts[1, i * L + j] for i in range(P)])
+
+
+def fit_stride(model, reference, *, options: StrideOptions) -> StrideFit:
+    """Track ``reference`` (a Model 6 reference: :func:`gaitladder.reference.gait_table.model_reference`) over the half stride.
+
+    Returns
+    -------
+    StrideFit
+        ``success`` False (and IPOPT's message) when the solve did not converge.
+    """
+    if not model.swap_pairs or reference.foot_grf_bw_pct is None:
+        raise ValueError(f"fit_stride needs a half-stride swap model (Model 6) and its both-feet reference; "
+                         f"{model.name} has no swap map")
+    nlp = _Stride(model, reference, options)
+    solver = ca.nlpsol("stride", "ipopt", nlp.nlp, {
+        "ipopt.tol": options.tol, "ipopt.max_iter": options.max_iter, "ipopt.print_level": 0, "print_time": False,
+        "ipopt.linear_solver": "mumps", "ipopt.mu_strategy": "adaptive"})
+    t0 = time.perf_counter()
+    sol = solver(x0=nlp.x0, lbx=nlp.lbx, ubx=nlp.ubx, lbg=nlp.lbg, ubg=nlp.ubg)
+    elapsed = time.perf_counter() - t0
+    stats = solver.stats()
+    x = sol["x"]
+    evaluate = ca.Function("unpack", [nlp.nlp["x"]], [ca.vertcat(*[ca.vec(e) for b in nlp.blocks
+                                                                    for e in (b[1], b[2], b[3], b[4], b[5])])]
+                           + [ca.vertcat(*nlp.durations)])
+    flat, durs = (np.asarray(v, dtype=float).ravel() for v in evaluate(x))
+    ts, phases, qs, qds, qdds, taus = [], [], [], [], [], []
+    feet = {f: [] for f in nlp.feet}
+    i, t_start = 0, 0.0
+    n, m = nlp.n, nlp.m
+    for k, (name, Q, QD, QDD, TAU, LAM, rows, _, P) in enumerate(nlp.blocks):
+        parts = []
+        for size in (n * P, n * P, n * P, m * P, len(rows) * P):
+            parts.append(flat[i:i + size])
+            i += size
+        q, qd, qdd = (p.reshape((n, P), order="F").T for p in parts[:3])
+        tau = parts[3].reshape((m, P), order="F").T
+        lam = parts[4].reshape((len(rows), P), order="F").T
+        tt = t_start + durs[k] * np.arange(P) / (P - 1)
+        keep = slice(0 if k == 0 else 1, None)
+        force = {f: np.zeros((P, 2)) for f in nlp.feet}
+        for j, (_, seg, _, ax) in enumerate(rows):
+            force[seg][:, 0 if ax == "x" else 1] += -lam[:, j]
+        ts.append(tt[keep])
+        phases += [name] * len(tt[keep])
+        qs.append(q[keep]), qds.append(qd[keep]), qdds.append(qdd[keep]), taus.append(tau[keep])
+        for f in nlp.feet:
+            feet[f].append(force[f][keep])
+        t_start += durs[k]
+    return StrideFit(model=model, t_s=np.concatenate(ts), phase=tuple(phases), q=np.vstack(qs), qd=np.vstack(qds),
+                     qdd=np.vstack(qdds), moments_nm=np.vstack(taus),
+                     foot_grf_n=FrozenMap({f: np.vstack(v) for f, v in feet.items()}),
+                     switch_times_s=tuple(np.cumsum(durs)[:-1]), success=bool(stats["success"]),
+                     message=str(stats["return_status"]), iterations=int(stats.get("iter_count", -1)),
+                     solve_time_s=elapsed)
+
+
+__all__ = ["StrideOptions", "StrideFit", "fit_stride", "FRICTION_COEFFICIENT", "DEFAULT_INTERVALS"]
