@@ -9,13 +9,15 @@ times are decision variables. At every point the decision variables are
 
 Constraints (the model's data decide which):
 
-* dynamics at acceleration level with the multipliers:
-  ``M q'' + Phi_q^T lambda - f = 0`` and ``Phi_q q'' + (d/dt Phi_q) q' = 0``
-  (:func:`gaitladder.dynamics.constraints.contact_functions`); the contacts'
-  heights and velocities are constrained only where a contact starts (a
-  touch-down; the start's contacts are the end's through the swap), which
-  with the acceleration rows is not redundant (IPOPT dislikes redundant
-  equalities);
+* dynamics with the multipliers, ``M q'' + Phi_q^T lambda - f = 0``
+  (:func:`gaitladder.dynamics.constraints.contact_functions`), and the pins at
+  *position* level at every point of the phase but its first (a pin's x stays
+  at its first point's x, its y at 0). At the first point they hold already
+  (by continuity, by the touch-down constraint, or through the swap), so no
+  equality is repeated (IPOPT dislikes redundant equalities). The
+  acceleration-level rows are not imposed as well: with the positions at
+  every point they would be redundant; an acceleration-level-only version
+  drifted 1.7 mm over the half stride (Hermite-Simpson error on a nonlinear pin);
 * touch-down (``heel_strike``): the landmark reaches the ground at rest
   (height and velocity zero), so the model's plastic impact has zero impulse
   and the state is continuous across it -- Winter's heel strike is soft;
@@ -222,7 +224,14 @@ class _Stride:
             # dynamics with multipliers, at acceleration level
             res = eq.contact_implicit.map(P)(Q, QD, QDD, TAU, LAM)
             self._eq(res[:n, :] / tau_scale)
-            self._eq(res[n:, :])
+            # The pins at position level at every point after the phase's first (there they hold already: by
+            # continuity, a touch-down constraint, or the swap); the multipliers are the forces that keep them.
+            for _, seg, pt, ax in rows:
+                pos = self._point_rows(eq, Q, seg, pt, P)
+                if ax == "y":
+                    self._eq(pos[1, 1:])
+                else:
+                    self._eq(pos[0, 1:] - pos[0, 0])
             # Hermite-Simpson
             h = durations[k] / N
             ia, im, ib = list(range(0, P - 1, 2)), list(range(1, P, 2)), list(range(2, P, 2))
@@ -316,6 +325,12 @@ class _Stride:
         self._eq(pos[1])
         for ax in axes:
             self._eq(vel[0 if ax == "x" else 1])
+
+    def _point_rows(self, eq, Q, segment, landmark, P):
+        """World position (2, P), m, of a landmark at every point of ``Q`` (n, P)."""
+        pos, _ = self._point(eq, Q[:, 0], Q[:, 0], segment, landmark)
+        fn = self._point_fns[(eq.phase, segment, landmark)]
+        return fn.map(P)(Q, Q)[0]
 
     def _point(self, eq, q, qd, segment, landmark):
         key = (eq.phase, segment, landmark)
