@@ -45,7 +45,12 @@ def main() -> None:
     bw = model.total_mass_kg * model.gravity_mps2
     ang = ref.at(fit.t_s)[0]
     rms = np.sqrt(np.mean(np.degrees(fit.angles_rad - ang) ** 2, axis=0))
-    print("angle RMS (deg): " + ", ".join(f"{s} {v:.2f}" for s, v in zip(model.segment_names, rms)))
+    print("segment angle RMS (deg): " + ", ".join(f"{s} {v:.2f}" for s, v in zip(model.segment_names, rms)))
+    names = model.segment_names
+    err = np.degrees(fit.angles_rad - ang)
+    print("joint angle RMS (deg): " + ", ".join(
+        f"{sg.joint} {np.sqrt(np.mean((err[:, names.index(sg.name)] - err[:, names.index(sg.parent)]) ** 2)):.2f}"
+        for sg in model.segments if sg.actuated))
     total = sum(f for f in fit.foot_grf_n.values()) / bw * 100.0
     rt = CubicSpline(ref.t_s, ref.grf_bw_pct, axis=0)(fit.t_s)
     print(f"total vertical GRF RMS {np.sqrt(np.mean((total[:, 1] - rt[:, 1]) ** 2)):.2f} % BW")

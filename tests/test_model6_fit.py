@@ -48,17 +48,19 @@ def test_the_fit_is_periodic_through_the_swap_and_its_pins_hold(winter_fit):
 
 
 def test_tracking_of_winters_half_stride(winter_fit):
-    """Measured figures at the collocation points. Per-foot vertical GRF within its 15 % BW RMS target; the total
-    vertical GRF (10.6 % BW RMS) and the stance foot angle (3.5 deg RMS) are just outside their targets (10 % BW,
-    3 deg), so the bounds here are the measured figures rounded up, not the targets."""
+    """Winter measured joint angles: each joint of both legs within 3 deg RMS; total vertical GRF within 10 % BW RMS,
+    each foot's within 15 % BW RMS (all at the collocation points)."""
     model, reference, fit = winter_fit
     bw = model.total_mass_kg * model.gravity_mps2
-    ang = reference.at(fit.t_s)[0]
-    per_segment = np.sqrt(np.mean(np.degrees(fit.angles_rad - ang) ** 2, axis=0))
-    assert np.all(per_segment <= 3.6), dict(zip(model.segment_names, per_segment.round(2)))
+    names = model.segment_names
+    err = fit.angles_rad - reference.at(fit.t_s)[0]
+    for sg in model.segments:
+        if sg.actuated:
+            joint = np.degrees(err[:, names.index(sg.name)] - err[:, names.index(sg.parent)])
+            assert np.sqrt(np.mean(joint ** 2)) <= 3.0, sg.joint
     total = sum(f for f in fit.foot_grf_n.values()) / bw * 100.0
     ref_total = CubicSpline(reference.t_s, reference.grf_bw_pct, axis=0)(fit.t_s)
-    assert _rms(total[:, 1], ref_total[:, 1]) <= 11.0
+    assert _rms(total[:, 1], ref_total[:, 1]) <= 10.0
     for foot, f in fit.foot_grf_n.items():
         ref = CubicSpline(reference.t_s, reference.foot_grf_bw_pct[foot], axis=0)(fit.t_s)
         assert _rms(f[:, 1] / bw * 100.0, ref[:, 1]) <= 15.0

@@ -32,7 +32,8 @@ Constraints (the model's data decide which):
   root's x (the step); the moments at the end are the swapped moments at the
   start; the start's root x is 0.
 
-Cost: the time mean of squared angle errors (rad^2) against the reference, of
+Cost: the time mean of squared joint angle errors (rad^2; Winter measured joint
+angles) and, weakly, of the HAT angle (vertical in the reference by assumption) against the reference, of
 each foot's GRF error (fraction of body weight)^2 weighted by ``grf_weight``,
 and of the squared moments (per body mass and height) weighted by ``effort_weight``.
 """
@@ -69,9 +70,13 @@ class StrideOptions:
     ----------
     intervals : mapping of phase name to int
     grf_weight : float
-        Weight of each foot's GRF error (fraction of body weight)^2 against the angle error (rad^2).
+        Weight of each foot's GRF error (fraction of body weight)^2 against the joint angle error (rad^2).
+    hat_weight : float
+        Weight of the HAT's angle error against the joint angles' (the reference's HAT is vertical by assumption).
     effort_weight : float
         Weight of the squared moments, (N*m / (kg m))^2.
+    smooth_weight : float
+        Weight of the squared moment rates, (N*m / (kg m) / s)^2 (s^2 against the others).
     switch_guess_pct : (3,) tuple of float
         Initial switch times, % of the stride.
     tol : float
@@ -81,7 +86,9 @@ class StrideOptions:
 
     intervals: FrozenMap = field(default_factory=lambda: DEFAULT_INTERVALS)
     grf_weight: float = 0.5
+    hat_weight: float = 0.1
     effort_weight: float = 1e-4
+    smooth_weight: float = 1e-5
     switch_guess_pct: tuple = DEFAULT_SWITCH_PCT
     tol: float = 1e-6
     max_iter: int = 500
@@ -146,6 +153,7 @@ class _Stride:
         self.T = float(reference.duration_s)
         self.bw = float(model.total_mass_kg * model.gravity_mps2)
         self.feet = _feet(model)
+        self.joint_pairs = tuple((sg.name, sg.parent) for sg in model.segments if sg.actuated)
         self.x, self.lbx, self.ubx, self.x0 = [], [], [], []
         self.g, self.lbg, self.ubg = [], [], []
         self._build()
@@ -285,7 +293,11 @@ class _Stride:
             # cost: Simpson quadrature of the tracking integrand over time / T
             tpts = ca.vertcat(*[t0 + durations[k] * i / (P - 1) for i in range(P)]).T
             refv = refun(tpts)  # (S + 4, P)
-            ang_err = Q[2:, :] - refv[:len(names), :]
+            seg = Q[2:, :] - refv[:len(names), :]  # segment angle errors, rad
+            # Winter measured joint angles: track each joint's relative angle, and the HAT (whose vertical pose is the
+            # reference's assumption) only weakly, so the trunk may lean as the feet's contacts require.
+            ang_err = ca.vertcat(*[seg[names.index(c), :] - seg[names.index(pa), :] for c, pa in self.joint_pairs],
+                                 np.sqrt(opts.hat_weight) * seg[names.index("hat"), :])
             grf_model = ca.vertcat(*[ca.vertcat(fx[f] if isinstance(fx[f], ca.MX) else ca.MX.zeros(1, P),
                                                 fy[f] if isinstance(fy[f], ca.MX) else ca.MX.zeros(1, P))
                                      for f in self.feet]) / self.bw
@@ -296,6 +308,11 @@ class _Stride:
             for i in range(N):
                 w[2 * i:2 * i + 3] += np.array([1.0, 4.0, 1.0]) / 6.0
             cost = cost + ca.mtimes(integrand, ca.DM(w)) * h / self.T
+            # Smooth moments: the time integral of their squared rate (per body mass and height). Without it the
+            # point moments, and with them the multipliers, may jump between points (a trailing foot unloaded in
+            # one interval).
+            rate = (TAU[:, 1:] - TAU[:, :-1]) / tau_scale
+            cost = cost + opts.smooth_weight * ca.sumsqr(rate) / (h / 2) / self.T
             self.blocks.append((name, Q, QD, QDD, TAU, LAM, rows, durations[k], P))
             prev = (Q[:, -1], QD[:, -1], TAU[:, -1], eq)
             t0 = t0 + durations[k]
