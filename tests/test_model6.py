@@ -223,6 +223,7 @@ def test_trajectory_csv_has_the_root_and_each_foot(model6, double_support):
         np.testing.assert_allclose(cols[f"grf_stance_foot_{axis}_bw_pct"] + cols[f"grf_swing_foot_{axis}_bw_pct"],
                                    cols[f"grf_{axis}_bw_pct"], atol=1e-6)
     np.testing.assert_allclose(cols["root_x_m"], double_support.root_m[:, 0])
+    np.testing.assert_allclose(cols["cop_stance_foot_x_m"], double_support.foot_cop_x_m["stance_foot"])
     five = trajectory_table(simulate(build_model(2, mass_kg=80.0, height_m=1.8),
                                      moments=MomentSchedule.zeros(("stance_knee", "stance_hip"), duration_s=0.01,
                                                                   n_nodes=4),

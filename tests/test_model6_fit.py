@@ -1,6 +1,8 @@
 """Model 6's half-stride tracking fit of Winter's stride: the constraints hold on the solution and the tracking figures."""
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 from scipy.interpolate import CubicSpline
@@ -64,3 +66,27 @@ def test_tracking_of_winters_half_stride(winter_fit):
     for foot, f in fit.foot_grf_n.items():
         ref = CubicSpline(reference.t_s, reference.foot_grf_bw_pct[foot], axis=0)(fit.t_s)
         assert _rms(f[:, 1] / bw * 100.0, ref[:, 1]) <= 15.0
+
+
+def test_the_stride_fit_directory_has_the_root_and_each_foot(winter_fit, tmp_path):
+    from gaitladder.fitting.stride import stride_tracking
+    from gaitladder.storage.formats import read_trajectory_csv, trajectory_columns
+    from gaitladder.storage.stride_dir import write_stride_fit_dir
+    model, reference, fit = winter_fit
+    tracking = stride_tracking(fit, reference)
+    out = write_stride_fit_dir(fit, reference, tracking, tmp_path / "fit6")
+    traj = read_trajectory_csv(out / "trajectory.csv")
+    assert tuple(traj.columns) + ("phase",) == trajectory_columns(model)
+    np.testing.assert_allclose(traj["grf_stance_foot_y_bw_pct"] + traj["grf_swing_foot_y_bw_pct"],
+                               traj["grf_y_bw_pct"], atol=1e-6)
+    heel = np.array(traj.phase) == "heel_rise"
+    np.testing.assert_allclose(traj["cop_stance_foot_x_m"][heel], traj["root_x_m"][heel], atol=1e-5)  # on the MTP
+    summary = json.loads((out / "stride_fit.json").read_text())
+    assert summary["success"] is True and len(summary["switch_times_s"]) == 3
+
+
+def test_fit_model6_refuses_single_support_options(capsys):
+    from gaitladder.cli.main import main
+    assert main(["fit", "--model", "6", "--phase", "foot_flat", "--out", "/tmp/never-written-h9"]) == 2
+    err = capsys.readouterr().err
+    assert "drop --phase" in err and "Traceback" not in err

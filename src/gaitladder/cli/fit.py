@@ -83,6 +83,8 @@ def run_fit(args, ui: Ui) -> int:
     from gaitladder.storage.fit_dir import write_fit_dir
 
     model = build_subject_model(args)
+    if model.swap_pairs:
+        return _fit_stride(args, model, ui)
     phase = check_phase(model, args.phase)
     out = check_output_dir(args.out)
     table = load_table(args)
@@ -109,4 +111,37 @@ def run_fit(args, ui: Ui) -> int:
     where = (f"kept {out} (it holds a good result) and wrote this one beside it, to {written}"
              if written != out else f"wrote it to {written}")
     ui.warn(f"the fit did not converge ({result.status}); {where}")
+    return EXIT_NOT_CONVERGED
+
+
+def _fit_stride(args, model, ui: Ui) -> int:
+    """``fit --model 6``: the half-stride tracking fit (:func:`gaitladder.fitting.stride.fit_stride`)."""
+    from gaitladder.fitting.stride import StrideOptions, fit_stride, stride_tracking
+    from gaitladder.reference.gait_table import model_reference
+    from gaitladder.storage.atomic import check_output_dir
+    from gaitladder.storage.stride_dir import write_stride_fit_dir
+
+    unsupported = [flag for flag, given in (("--phase", args.phase), ("--moment-weight", args.moment_weight),
+                                            ("--method", args.method != "collocation"),
+                                            ("--weighting", args.weighting != "uniform")) if given]
+    if unsupported:
+        raise InputError(f"model {model.name} is fitted over the half stride by its own collocation; "
+                         f"drop {', '.join(unsupported)}")
+    out = check_output_dir(args.out)
+    table = load_table(args)
+    ref = model_reference(model, table=table, timing=args.timing)
+    extra = {} if args.max_iter is None else {"max_iter": args.max_iter}
+    ui.note(f"fitting {model.name} over the half stride (0-50 %, both feet) to {ref.source} "
+            f"(timing {args.timing}: {ref.duration_s:g} s)")
+    result = fit_stride(model, ref, options=StrideOptions(**extra))
+    tracking = stride_tracking(result, ref)
+    written = write_stride_fit_dir(result, ref, tracking, out, extra={"subject": subject(args)[2],
+                                                                      "timing": args.timing})
+    worst = max(tracking["joint_angle_rms_deg"], key=tracking["joint_angle_rms_deg"].get)
+    ui.note(f"{result.message}: worst joint angle RMS {tracking['joint_angle_rms_deg'][worst]:.2f} deg ({worst}), "
+            f"total vertical GRF RMS {tracking['grf_y_rms_bw_pct']['total']:.2f} % BW, "
+            f"IPOPT {result.solve_time_s:.1f} s; wrote {written}")
+    if result.success:
+        return EXIT_OK
+    ui.warn(f"the fit did not converge ({result.message}); wrote it to {written}")
     return EXIT_NOT_CONVERGED

@@ -211,9 +211,9 @@ finite_float = _finite_float
 # --------------------------------------------------------------------------- shared arguments
 
 def add_model_argument(p: argparse.ArgumentParser) -> None:
-    """``--model N`` (1-5; ``M4`` and ``model4`` also accepted), required."""
+    """``--model N`` (1-6; ``M4`` and ``model4`` also accepted), required."""
     p.add_argument("--model", "-m", type=model_number, required=True, metavar="N",
-                   help="model of the ladder, 1-5")
+                   help="model of the ladder, 1-6 (6: the half stride with double support)")
 
 
 def add_subject_arguments(p: argparse.ArgumentParser) -> None:

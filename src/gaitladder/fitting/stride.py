@@ -110,6 +110,8 @@ class StrideFit:
     moments_nm : ndarray (P, m)
     foot_grf_n : mapping of foot segment to ndarray (P, 2)
         Each foot's GRF from its multipliers, N (zero off the ground).
+    foot_cop_x_m : mapping of foot segment to ndarray (P,)
+        Each foot's COP, m: its pinned landmarks' x weighted by their vertical forces (NaN off the ground).
     switch_times_s : tuple of float
     success : bool
     message : str
@@ -126,6 +128,7 @@ class StrideFit:
     qdd: np.ndarray
     moments_nm: np.ndarray
     foot_grf_n: FrozenMap
+    foot_cop_x_m: FrozenMap
     switch_times_s: tuple
     success: bool
     message: str
@@ -367,6 +370,30 @@ def _row(pts, eq, j):
     return ca.horzcat(*[pts[1, i * L + j] for i in range(P)])
 
 
+def stride_tracking(fit: StrideFit, reference) -> dict:
+    """The fit's tracking figures against ``reference`` at its points (JSON-able).
+
+    ``joint_angle_rms_deg`` per joint (Winter's measured quantity), ``segment_angle_rms_deg`` per segment,
+    ``grf_y_rms_bw_pct`` and ``grf_x_rms_bw_pct`` of the total and of each foot (% body weight).
+    """
+    model = fit.model
+    names = model.segment_names
+    err = np.degrees(fit.angles_rad - reference.at(fit.t_s)[0])
+    bw = model.total_mass_kg * model.gravity_mps2
+    joint = {sg.joint: float(np.sqrt(np.mean((err[:, names.index(sg.name)] - err[:, names.index(sg.parent)]) ** 2)))
+             for sg in model.segments if sg.actuated}
+    segment = {s: float(np.sqrt(np.mean(err[:, i] ** 2))) for i, s in enumerate(names)}
+    curves = {"total": (sum(f for f in fit.foot_grf_n.values()), reference.grf_bw_pct)}
+    curves.update({f: (v, reference.foot_grf_bw_pct[f]) for f, v in fit.foot_grf_n.items()})
+    out = {"joint_angle_rms_deg": joint, "segment_angle_rms_deg": segment, "grf_y_rms_bw_pct": {},
+           "grf_x_rms_bw_pct": {}}
+    for key, (model_n, ref_pct) in curves.items():
+        ref = CubicSpline(reference.t_s, ref_pct, axis=0)(fit.t_s)
+        for axis, i in (("x", 0), ("y", 1)):
+            out[f"grf_{axis}_rms_bw_pct"][key] = float(np.sqrt(np.mean((model_n[:, i] / bw * 100.0 - ref[:, i]) ** 2)))
+    return out
+
+
 def fit_stride(model, reference, *, options: StrideOptions) -> StrideFit:
     """Track ``reference`` (a Model 6 reference: :func:`gaitladder.reference.gait_table.model_reference`) over the half stride.
 
@@ -381,7 +408,7 @@ def fit_stride(model, reference, *, options: StrideOptions) -> StrideFit:
     nlp = _Stride(model, reference, options)
     solver = ca.nlpsol("stride", "ipopt", nlp.nlp, {
         "ipopt.tol": options.tol, "ipopt.max_iter": options.max_iter, "ipopt.print_level": 0, "print_time": False,
-        "ipopt.linear_solver": "mumps", "ipopt.mu_strategy": "adaptive"})
+        "ipopt.linear_solver": "mumps", "ipopt.mu_strategy": "adaptive", "ipopt.sb": "yes"})
     t0 = time.perf_counter()
     sol = solver(x0=nlp.x0, lbx=nlp.lbx, ubx=nlp.ubx, lbg=nlp.lbg, ubg=nlp.ubg)
     elapsed = time.perf_counter() - t0
@@ -393,6 +420,7 @@ def fit_stride(model, reference, *, options: StrideOptions) -> StrideFit:
     flat, durs = (np.asarray(v, dtype=float).ravel() for v in evaluate(x))
     ts, phases, qs, qds, qdds, taus = [], [], [], [], [], []
     feet = {f: [] for f in nlp.feet}
+    cops = {f: [] for f in nlp.feet}
     i, t_start = 0, 0.0
     n, m = nlp.n, nlp.m
     for k, (name, Q, QD, QDD, TAU, LAM, rows, _, P) in enumerate(nlp.blocks):
@@ -403,11 +431,21 @@ def fit_stride(model, reference, *, options: StrideOptions) -> StrideFit:
         q, qd, qdd = (p.reshape((n, P), order="F").T for p in parts[:3])
         tau = parts[3].reshape((m, P), order="F").T
         lam = parts[4].reshape((len(rows), P), order="F").T
-        tt = t_start + durs[k] * np.arange(P) / (P - 1)
         keep = slice(0 if k == 0 else 1, None)
+        tt = t_start + durs[k] * np.arange(P) / (P - 1)
         force = {f: np.zeros((P, 2)) for f in nlp.feet}
-        for j, (_, seg, _, ax) in enumerate(rows):
+        moment = {f: np.zeros(P) for f in nlp.feet}
+        eq = nlp.eqs[k]
+        pts = np.asarray(eq.points_fn.map(P)(q.T), dtype=float)  # (2, L*P)
+        L = len(eq.point_names)
+        for j, (_, seg, pt, ax) in enumerate(rows):
             force[seg][:, 0 if ax == "x" else 1] += -lam[:, j]
+            if ax == "y":
+                moment[seg] += -lam[:, j] * pts[0, eq.point_names.index(f"{seg}.{pt}")::L]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            for f in nlp.feet:
+                fy = force[f][:, 1]
+                cops[f].append(np.where(np.abs(fy) > 1e-6 * nlp.bw, moment[f] / fy, np.nan)[keep])
         ts.append(tt[keep])
         phases += [name] * len(tt[keep])
         qs.append(q[keep]), qds.append(qd[keep]), qdds.append(qdd[keep]), taus.append(tau[keep])
@@ -417,9 +455,10 @@ def fit_stride(model, reference, *, options: StrideOptions) -> StrideFit:
     return StrideFit(model=model, t_s=np.concatenate(ts), phase=tuple(phases), q=np.vstack(qs), qd=np.vstack(qds),
                      qdd=np.vstack(qdds), moments_nm=np.vstack(taus),
                      foot_grf_n=FrozenMap({f: np.vstack(v) for f, v in feet.items()}),
+                     foot_cop_x_m=FrozenMap({f: np.concatenate(v) for f, v in cops.items()}),
                      switch_times_s=tuple(np.cumsum(durs)[:-1]), success=bool(stats["success"]),
                      message=str(stats["return_status"]), iterations=int(stats.get("iter_count", -1)),
                      solve_time_s=elapsed)
 
 
-__all__ = ["StrideOptions", "StrideFit", "fit_stride", "FRICTION_COEFFICIENT", "DEFAULT_INTERVALS"]
+__all__ = ["StrideOptions", "StrideFit", "fit_stride", "stride_tracking", "FRICTION_COEFFICIENT", "DEFAULT_INTERVALS"]

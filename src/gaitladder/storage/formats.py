@@ -325,7 +325,7 @@ def _table(model, *, t_s, angles_rad, velocities_rps, moments_nm, grf_bw_pct, co
     cols.update({"root_x_m": root[:, 0], "root_y_m": root[:, 1]})
     nan = np.full(n, np.nan)
     for c in foot_columns(model):
-        foot = c[4:-9] if c.startswith("grf_") else c[4:-6]
+        foot = c[4:-len("_x_bw_pct")] if c.startswith("grf_") else c[4:-len("_x_m")]
         if c.startswith("grf_"):
             values = (foot_grf_bw_pct or {}).get(foot)
             cols[c] = nan if values is None else np.asarray(values, dtype=float)[:, 0 if c.endswith("_x_bw_pct") else 1]
