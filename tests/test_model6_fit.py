@@ -1,6 +1,7 @@
 """Model 6's half-stride tracking fit of Winter's stride: the constraints hold on the solution and the tracking figures."""
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -90,3 +91,23 @@ def test_fit_model6_refuses_single_support_options(capsys):
     assert main(["fit", "--model", "6", "--phase", "foot_flat", "--out", "/tmp/never-written-h9"]) == 2
     err = capsys.readouterr().err
     assert "drop --phase" in err and "Traceback" not in err
+
+
+def test_stride_findings_and_figure6(winter_fit, tmp_path):
+    """The whole stride by the swap: Winter's own curves show the weight transfer and the two humps (the findings can
+    fail: a stride without a transfer, or with a flat total, is not reproduced), the fit's too; figure 6 is written."""
+    from gaitladder.products.stride import fit_stride_curves, reference_stride_curves, stride_findings
+    from gaitladder.products.stride_figure import figure6_stride
+    model, reference, fit = winter_fit
+    curves, winter = fit_stride_curves(fit, reference), reference_stride_curves(reference)
+    np.testing.assert_allclose(winter.foot_grf_bw_pct["other"][winter.pct <= 50.0][:, 1],
+                               reference.foot_grf_bw_pct["swing_foot"][:, 1])
+    found = stride_findings(curves, winter)
+    assert [f.reproduced for f in found] == [True, True]
+    assert [f.reproduced for f in stride_findings(winter, winter)] == [True, True]
+    flat = dataclasses.replace(winter, total_grf_bw_pct=np.full_like(winter.total_grf_bw_pct, 100.0),
+                               foot_grf_bw_pct={"reference": np.full_like(winter.total_grf_bw_pct, 50.0),
+                                                "other": np.full_like(winter.total_grf_bw_pct, 50.0)})
+    assert [f.reproduced for f in stride_findings(flat, winter)] == [False, False]
+    path = figure6_stride(curves, winter, tmp_path / "figure6_stride.png")
+    assert path.stat().st_size > 10_000

@@ -8,7 +8,8 @@ from gaitladder.cli.registry import (EXIT_NOT_CONVERGED, EXIT_OK, Ui, add_out_ar
 
 def _reproduce_arguments(p):
     add_fit_options(p, starts_default=16)
-    p.add_argument("--models", default="1,2,3,4,5", metavar="LIST", help="models to fit (default 1,2,3,4,5)")
+    p.add_argument("--models", default="1,2,3,4,5", metavar="LIST", help="models to fit (default 1,2,3,4,5: the paper; add 6 for the whole stride, "
+                        "figure6_stride.png and findings_stride.md)")
     add_out_argument(p, kind="dir", help="output directory (table1, figures, mechanisms, findings, model<N>/); "
                                          "a run in which a fit does not converge never replaces a good one: it "
                                          "goes to DIR.failed-YYYYmmdd-HHMMSS")
@@ -35,7 +36,10 @@ def run_reproduce(args, ui: Ui) -> int:
     n_ok = sum(f.reproduced for f in result.findings)
     ui.note(f"{n_ok} of {len(result.findings)} findings reproduced; wrote {result.out_dir} in "
             f"{result.wall_time_s:.1f} s")
-    ui.print((result.out_dir / "table1.md").read_text())
+    if (result.out_dir / "table1.md").is_file():  # absent when only Model 6 was asked for
+        ui.print((result.out_dir / "table1.md").read_text())
+    if (result.out_dir / "findings_stride.md").is_file():
+        ui.print((result.out_dir / "findings_stride.md").read_text())
     if result.complete:
         return EXIT_OK
     failed = ", ".join(f"model {n}" for n, r in result.fits.items() if not r.success) or "model 1 (unregularised)"

@@ -90,7 +90,15 @@ def reproduce(out_dir, *, seed: int = 0, starts: int = 16, timing: str = "paper"
     t0 = time.perf_counter()
     fits, times = {}, {}
     m1_free = None
+    models = tuple(models)
+    stride = None
+    if any(build_model(n, mass_kg=mass, height_m=height).swap_pairs for n in models):
+        stride = _fit_stride_models(models, table=table, timing=timing, mass=mass, height=height, say=say,
+                                    max_iter=max_iter)
+        times.update({n: s[0].solve_time_s for n, s in stride.items()})
     for n in models:
+        if stride is not None and n in stride:
+            continue
         model = build_model(n, mass_kg=mass, height_m=height)
         ref = model_reference(model, table=table, timing=timing)
         opts = FitOptions(method=method, seed=seed, starts=starts,
@@ -101,16 +109,24 @@ def reproduce(out_dir, *, seed: int = 0, starts: int = 16, timing: str = "paper"
         if n == 1:
             # Finding 1 is about the moment the kinematics need, so it is judged on a fit without the pull.
             m1_free = fit(model, ref, options=replace(opts, moment_weight=0.0, starts=1))
-    complete = all(r.success for r in fits.values()) and (m1_free is None or bool(m1_free.success))
+    complete = (all(r.success for r in fits.values()) and (m1_free is None or bool(m1_free.success))
+                and all(s[0].success for s in (stride or {}).values()))
     target = out if complete or not holds_good_result(out, summary="reproduce.json") else failed_path(out)
     say("writing tables, figures and findings")
     tmp = make_temp_dir(out.parent, name=out.name)
     try:
-        rows = table1_rows(fits)
-        found = findings(fits, m1_free_hip=m1_free)
-        _write_outputs(tmp, fits, rows, found, m1_free, timing=timing, seed=seed, starts=starts, method=method,
-                       source=(table.source if table else "winter1991"), times=times,
-                       wall=time.perf_counter() - t0, complete=complete)
+        rows = table1_rows(fits) if fits else []
+        found = findings(fits, m1_free_hip=m1_free) if fits else []
+        stride_found = _write_stride_outputs(tmp, stride) if stride else []
+        if fits:
+            _write_outputs(tmp, fits, rows, found, m1_free, timing=timing, seed=seed, starts=starts, method=method,
+                           source=(table.source if table else "winter1991"), times=times,
+                           wall=time.perf_counter() - t0, complete=complete, stride_found=stride_found,
+                           stride=stride)
+        else:
+            _write_stride_only(tmp, stride, stride_found, timing=timing, wall=time.perf_counter() - t0,
+                               complete=complete)
+        found = found + stride_found
         _permissions(tmp)
         move_dir_into_place(tmp, target)
     finally:
@@ -127,8 +143,57 @@ def _permissions(tmp: Path) -> None:
             usual_permissions(sub, directory=True)
 
 
+def _fit_stride_models(models, *, table, timing, mass, height, say, max_iter) -> dict:
+    """The half-stride fits of the swap models among ``models``: number -> (StrideFit, reference, tracking)."""
+    from gaitladder.fitting.stride import StrideOptions, fit_stride, stride_tracking
+    out = {}
+    for n in models:
+        model = build_model(n, mass_kg=mass, height_m=height)
+        if not model.swap_pairs:
+            continue
+        ref = model_reference(model, table=table, timing=timing)
+        say(f"fitting model {n} over the half stride (both feet)")
+        result = fit_stride(model, ref, options=StrideOptions(**({} if max_iter is None else {"max_iter": max_iter})))
+        out[n] = (result, ref, stride_tracking(result, ref))
+    return out
+
+
+STRIDE_FINDINGS_FILE = "findings_stride.md"
+"""The stride's findings (Model 6), beside the paper's findings.md (which stays the paper's)."""
+
+
+def _write_stride_outputs(tmp: Path, stride: dict) -> list:
+    """``model<N>/`` of each stride fit, ``figure6_stride.png`` and ``findings_stride.md``; returns the findings."""
+    from gaitladder.products.stride import fit_stride_curves, reference_stride_curves, stride_findings
+    from gaitladder.products.stride_figure import FIGURE6_FILE, figure6_stride
+    from gaitladder.storage.stride_dir import write_stride_fit_dir
+    found = []
+    for n, (result, ref, tracking) in stride.items():
+        write_stride_fit_dir(result, ref, tracking, tmp / f"model{n}")
+        curves, winter = fit_stride_curves(result, ref), reference_stride_curves(ref)
+        figure6_stride(curves, winter, tmp / FIGURE6_FILE)
+        found = stride_findings(curves, winter)
+        joints = ", ".join(f"{j} {v:.2f}" for j, v in tracking["joint_angle_rms_deg"].items())
+        preface = (f"Model {n}, the half stride with double support closed by the left-right swap, tracking "
+                   f"Winter's stride (timing {ref.timing}: half stride {ref.duration_s:g} s). Joint angle RMS (deg): "
+                   f"{joints}; total vertical GRF RMS {tracking['grf_y_rms_bw_pct']['total']:.2f} % BW, per foot "
+                   + ", ".join(f"{f} {v:.2f}" for f, v in tracking["grf_y_rms_bw_pct"].items() if f != "total")
+                   + " % BW.")
+        text = findings_markdown(found, preface=preface).replace(
+            "# Findings of McGrath, Howard & Baker (2015), checked by this run", "# The whole stride (Model 6)")
+        (tmp / STRIDE_FINDINGS_FILE).write_text(text)
+    return found
+
+
+def _write_stride_only(tmp: Path, stride, stride_found, *, timing, wall, complete) -> None:
+    summary = {"timing": timing, "models": sorted(stride), "total_wall_time_s": wall, "all_converged": complete,
+               "stride": {n: {"success": s[0].success, "tracking": s[2]} for n, s in stride.items()},
+               "stride_findings_reproduced": sum(f.reproduced for f in stride_found), "versions": versions()}
+    (tmp / "reproduce.json").write_text(json.dumps(_jsonable(summary), indent=2) + "\n")
+
+
 def _write_outputs(tmp: Path, fits, rows, found, m1_free, *, timing, seed, starts, method, source, times, wall,
-                   complete):
+                   complete, stride_found=(), stride=None):
     from gaitladder.products.figures import write_figures
     ref_any = next(iter(fits.values())).reference
     note = (f"Timing: {timing} ({ref_any.duration_s:g} s of single support, {ref_any.percent_start:g}-"
@@ -155,6 +220,10 @@ def _write_outputs(tmp: Path, fits, rows, found, m1_free, *, timing, seed, start
         "warnings": {n: [str(w) for w in r.warnings] for n, r in fits.items()},
         "all_converged": complete,
         "converged": {n: bool(r.success) for n, r in fits.items()},
+        **({"stride": {n: {"success": s[0].success, "tracking": s[2],
+                           "switch_times_s": list(s[0].switch_times_s)} for n, s in stride.items()},
+            "stride_findings_reproduced": sum(f.reproduced for f in stride_found),
+            "stride_findings": len(stride_found)} if stride else {}),
         "versions": versions(),
     }
     (tmp / "reproduce.json").write_text(json.dumps(_jsonable(summary), indent=2, allow_nan=False) + "\n")
