@@ -107,4 +107,4 @@ def test_bad_subject_raises_a_clear_value_error(mass_kg, height_m, word):
 
 def test_unknown_model_number_raises():
     with pytest.raises(ValueError, match="unknown model"):
-        build_model(6, mass_kg=80.0, height_m=1.8)
+        build_model(7, mass_kg=80.0, height_m=1.8)
