@@ -115,9 +115,9 @@ def test_stride_findings_and_figure6(winter_fit, tmp_path):
 
 def test_a_fitted_stride_as_synthetic_truth_is_recovered(winter_fit):
     """The Winter fit is a dynamically consistent, periodic stride of the discretised model: tracked from the default
-    guess it must come back. Measured: joint angles 0.09-0.28 deg RMS, per-foot vertical GRF 1.4-2.3 % BW RMS -- the
+    guess it must come back. Measured: joint angles 0.12-0.26 deg RMS, per-foot vertical GRF 1.5-2.3 % BW RMS -- the
     issue's 0.1 deg / 1 % BW targets are NOT met (the effort and smoothness terms trade a little tracking; the
-    heel-rise switch moves by ~2 ms), so the bounds here are the measured figures rounded up."""
+    heel-rise switch moves by ~7 ms), so the bounds here are the measured figures rounded up."""
     from gaitladder.fitting.stride import stride_tracking
     from gaitladder.reference.gait_table import reference_from_trajectory
     model, reference, fit = winter_fit
