@@ -129,14 +129,15 @@ def _fit_stride(args, model, ui: Ui) -> int:
                          f"drop {', '.join(unsupported)}")
     out = check_output_dir(args.out)
     table = load_table(args)
-    ref = model_reference(model, table=table, timing=args.timing)
+    # The paper's timing maps single support onto 0.36 s; a stride has no such counterpart: the table's own.
+    ref = model_reference(model, table=table, timing="natural")
     extra = {} if args.max_iter is None else {"max_iter": args.max_iter}
-    ui.note(f"fitting {model.name} over the half stride (0-50 %, both feet) to {ref.source} "
-            f"(timing {args.timing}: {ref.duration_s:g} s)")
+    ui.note(f"fitting {model.name} over the half stride (0-50 %, both feet) to {ref.source} at the table's own "
+            f"stride time (half stride {ref.duration_s:g} s; --timing applies to Models 1-5 only)")
     result = fit_stride(model, ref, options=StrideOptions(**extra))
     tracking = stride_tracking(result, ref)
     written = write_stride_fit_dir(result, ref, tracking, out, extra={"subject": subject(args)[2],
-                                                                      "timing": args.timing})
+                                                                      "timing": "natural"})
     worst = max(tracking["joint_angle_rms_deg"], key=tracking["joint_angle_rms_deg"].get)
     ui.note(f"{result.message}: worst joint angle RMS {tracking['joint_angle_rms_deg'][worst]:.2f} deg ({worst}), "
             f"total vertical GRF RMS {tracking['grf_y_rms_bw_pct']['total']:.2f} % BW, "

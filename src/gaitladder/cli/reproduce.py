@@ -42,7 +42,11 @@ def run_reproduce(args, ui: Ui) -> int:
         ui.print((result.out_dir / "findings_stride.md").read_text())
     if result.complete:
         return EXIT_OK
-    failed = ", ".join(f"model {n}" for n, r in result.fits.items() if not r.success) or "model 1 (unregularised)"
+    failed = ", ".join(f"model {n}" for n, r in result.fits.items() if not r.success)
+    if not failed:
+        import json
+        stride = json.loads((result.out_dir / "reproduce.json").read_text()).get("stride", {})
+        failed = ", ".join(f"model {n}" for n, s in stride.items() if not s["success"]) or "model 1 (unregularised)"
     where = (f"kept {out} (it holds a good result) and wrote this run beside it, to {result.out_dir}"
              if result.out_dir != out else f"wrote it to {out}")
     ui.warn(f"not every fit converged ({failed}); {where}")

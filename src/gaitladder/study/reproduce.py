@@ -151,8 +151,9 @@ def _fit_stride_models(models, *, table, timing, mass, height, say, max_iter) ->
         model = build_model(n, mass_kg=mass, height_m=height)
         if not model.swap_pairs:
             continue
-        ref = model_reference(model, table=table, timing=timing)
-        say(f"fitting model {n} over the half stride (both feet)")
+        # The paper's timing maps single support onto 0.36 s; a stride has no such counterpart: the table's own.
+        ref = model_reference(model, table=table, timing="natural")
+        say(f"fitting model {n} over the half stride (both feet, the table's own stride time)")
         result = fit_stride(model, ref, options=StrideOptions(**({} if max_iter is None else {"max_iter": max_iter})))
         out[n] = (result, ref, stride_tracking(result, ref))
     return out
@@ -173,6 +174,9 @@ def _write_stride_outputs(tmp: Path, stride: dict) -> list:
         curves, winter = fit_stride_curves(result, ref), reference_stride_curves(ref)
         figure6_stride(curves, winter, tmp / FIGURE6_FILE)
         found = stride_findings(curves, winter)
+        if not result.success:  # a fit that did not converge reproduces nothing
+            found = [replace(f, reproduced=False, measured=f"{f.measured} (the fit did not converge: {result.message})")
+                     for f in found]
         joints = ", ".join(f"{j} {v:.2f}" for j, v in tracking["joint_angle_rms_deg"].items())
         preface = (f"Model {n}, the half stride with double support closed by the left-right swap, tracking "
                    f"Winter's stride (timing {ref.timing}: half stride {ref.duration_s:g} s). Joint angle RMS (deg): "
