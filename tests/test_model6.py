@@ -234,3 +234,13 @@ def test_trajectory_csv_has_the_root_and_each_foot(model6, double_support):
                                      duration_s=0.01))
     assert not any(c.startswith("grf_stance") for c in five)  # Models 1-5: no per-foot columns ...
     np.testing.assert_array_equal(five["root_x_m"], 0.0)  # ... and the pinned root's constant position
+
+
+def test_transitions_that_all_fire_at_one_instant_stop_the_run(model6):
+    from gaitladder.simulation.integrators import chatter_message
+    from gaitladder.simulation.result import Event
+    same = [Event("heel_strike", 0.25, "a", "b")] * (2 * len(model6.phases) + 1)
+    assert "chatter" in chatter_message(model6, same)
+    spread = [Event("heel_strike", 0.25 + 1e-3 * k, "a", "b") for k in range(len(same))]
+    assert chatter_message(model6, spread) is None
+    assert chatter_message(model6, same[:-1]) is None

@@ -20,7 +20,7 @@ def _simulate_arguments(p):
     p.add_argument("--initial", metavar="FILE",
                    help="initial_state.json (default: Winter's reference at the start of single support)")
     p.add_argument("--duration", type=positive_seconds, metavar="S",
-                   help=f"simulated time, s, 0.01-3 (default {DEFAULT_DURATION_S})")
+                   help=f"simulated time, s, 0.01-3 (default {DEFAULT_DURATION_S}; Model 6: the half stride, 0.5698 s for Winter)")
     p.add_argument("--phase", help="hold this phase throughout (e.g. foot_flat: the heel never rises)")
     p.add_argument("--nodes", type=node_count, metavar="K",
                    help=f"moment nodes per joint, 4-201 (with --zero-moments, default {DEFAULT_NODES}; "
@@ -51,6 +51,8 @@ def run_simulate(args, ui: Ui) -> int:
     timing = args.timing or "paper"
     # Every input and the output location are checked before anything is computed or printed.
     model = build_subject_model(args)
+    if args.duration is None and model.swap_pairs:  # Model 6: the half stride at the table's own stride time
+        duration = model_reference(model, timing="natural").duration_s
     phase = check_phase(model, args.phase)
     start = phase or model.phases[0].name
     out = check_output_dir(args.out)

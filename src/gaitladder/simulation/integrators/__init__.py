@@ -21,6 +21,19 @@ class Integrator(Protocol):
                  rtol: float, atol: float, method: str) -> Run: ...
 
 
+def chatter_message(model, events) -> str | None:
+    """Why to stop when the last transitions all fire at one instant more often than the model has phases.
+
+    A cyclic model (Model 6's swap closes its phases into a loop) whose every switching condition holds at
+    once (e.g. a body that has fallen) would otherwise switch for ever without advancing time.
+    """
+    k = 2 * len(model.phases) + 1
+    if len(events) < k or len({round(e.time_s, 12) for e in events[-k:]}) != 1:
+        return None
+    return (f"the transitions chatter at t = {events[-1].time_s:.6f} s: every phase's switch condition holds at "
+            "once (the model has left its contacts' physical range, e.g. fallen); check the moments and initial state")
+
+
 def integrator_for(method: str) -> Integrator:
     """``"cvodes"`` -> the compiled CVODES path; any other name -> ``solve_ivp`` with that method."""
     if method == "cvodes":
