@@ -114,7 +114,7 @@ def test_stride_findings_and_figure6(winter_fit, tmp_path):
 
 
 def test_a_fitted_stride_as_synthetic_truth_is_recovered(winter_fit):
-    """The Winter fit is a dynamically consistent, periodic stride of the discretised model: tracked from the default
+    """The Winter fit is a dynamically consistent, periodic stride of the discretised model: tracked from another
     guess it must come back. Measured: joint angles 0.12-0.26 deg RMS, per-foot vertical GRF 1.5-2.3 % BW RMS -- the
     issue's 0.1 deg / 1 % BW targets are NOT met (the effort and smoothness terms trade a little tracking; the
     heel-rise switch moves by ~7 ms), so the bounds here are the measured figures rounded up."""
@@ -126,7 +126,8 @@ def test_a_fitted_stride_as_synthetic_truth_is_recovered(winter_fit):
     truth = reference_from_trajectory(model, t_s=fit.t_s, angles_rad=fit.angles_rad, velocities_rps=fit.qd[:, 2:],
                                       moments_nm=fit.moments_nm, source="synthetic")
     truth = dataclasses.replace(truth, foot_grf_bw_pct=feet, grf_bw_pct=sum(feet.values()))
-    again = fit_stride(model, truth, options=StrideOptions())
+    # Switch guesses other than the truth's (7.7, 8.5, 16.9 %) and the default's (8, 12, 34 %: ~500 iterations).
+    again = fit_stride(model, truth, options=StrideOptions(switch_guess_pct=(6.0, 12.0, 30.0)))
     assert again.success
     tracking = stride_tracking(again, truth)
     assert max(tracking["joint_angle_rms_deg"].values()) <= 0.35
