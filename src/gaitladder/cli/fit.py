@@ -126,6 +126,8 @@ def run_fit(args, ui: Ui) -> int:
     table = load_table(args)
     timing, timing_said, mass, height, said = timing_and_subject(args, table)
     model = build_model(args.model, mass_kg=mass, height_m=height)
+    if model.swap_pairs:
+        return _fit_stride(args, model, ui, table=table, said=said)
     phase = check_phase(model, args.phase)
     out = check_output_dir(args.out)
     ref = model_reference(model, table=table, timing=timing)
@@ -152,4 +154,37 @@ def run_fit(args, ui: Ui) -> int:
     where = (f"kept {out} (it holds a good result) and wrote this one beside it, to {written}"
              if written != out else f"wrote it to {written}")
     ui.warn(f"the fit did not converge ({result.status}); {where}")
+    return EXIT_NOT_CONVERGED
+
+
+def _fit_stride(args, model, ui: Ui, *, table, said: str) -> int:
+    """``fit --model 6``: the half-stride tracking fit (:func:`gaitladder.fitting.stride.fit_stride`)."""
+    from gaitladder.fitting.stride import StrideOptions, fit_stride, stride_tracking
+    from gaitladder.reference.gait_table import model_reference
+    from gaitladder.storage.atomic import check_output_dir
+    from gaitladder.storage.stride_dir import write_stride_fit_dir
+
+    unsupported = [flag for flag, given in (("--phase", args.phase), ("--moment-weight", args.moment_weight),
+                                            ("--method", args.method != "collocation"),
+                                            ("--weighting", args.weighting != "uniform")) if given]
+    if unsupported:
+        raise InputError(f"model {model.name} is fitted over the half stride by its own collocation; "
+                         f"drop {', '.join(unsupported)}")
+    out = check_output_dir(args.out)
+    # The paper's timing maps single support onto 0.36 s; a stride has no such counterpart: the table's own.
+    ref = model_reference(model, table=table, timing="natural")
+    extra = {} if args.max_iter is None else {"max_iter": args.max_iter}
+    ui.note(f"fitting {model.name} over the half stride (0-50 %, both feet) to {ref.source} at the table's own "
+            f"stride time (half stride {ref.duration_s:g} s; --timing applies to Models 1-5 only)")
+    result = fit_stride(model, ref, options=StrideOptions(**extra))
+    tracking = stride_tracking(result, ref)
+    written = write_stride_fit_dir(result, ref, tracking, out, extra={"subject": said,
+                                                                      "timing": "natural"})
+    worst = max(tracking["joint_angle_rms_deg"], key=tracking["joint_angle_rms_deg"].get)
+    ui.note(f"{result.message}: worst joint angle RMS {tracking['joint_angle_rms_deg'][worst]:.2f} deg ({worst}), "
+            f"total vertical GRF RMS {tracking['grf_y_rms_bw_pct']['total']:.2f} % BW, "
+            f"IPOPT {result.solve_time_s:.1f} s; wrote {written}")
+    if result.success:
+        return EXIT_OK
+    ui.warn(f"the fit did not converge ({result.message}); wrote it to {written}")
     return EXIT_NOT_CONVERGED

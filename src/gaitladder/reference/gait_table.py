@@ -368,7 +368,7 @@ class ModelReference:
         table has no joint moments (the model's Newton-Euler inverse dynamics of the
         reference kinematics, with locked segments held at their locked angle).
     window_source : str
-        Where the single-support window came from (Winter's 10-50 %, or the trial's events).
+        Where the window came from (Winter's 10-50 %, the trial's events, or the half stride of Model 6).
     swing_source : str
         What the swing leg tracks: the other leg's own columns, or the stance curves shifted 50 %.
     hat_source : str
@@ -379,6 +379,11 @@ class ModelReference:
         A short name of the subject (``Winter's mean`` for Winter's table).
     header : TrialHeader or None
         The gait trial's events and subject (None: Winter's or a plain table).
+    foot_grf_bw_pct : mapping of str to ndarray (N, 2), or None
+        Each foot segment's own GRF (x, y), % body weight, for a model with both
+        feet on the ground (Model 6: the stance foot is the table's leg, the
+        swing foot the same curves shifted by 50 %); ``grf_bw_pct`` is then their
+        sum. None for Models 1-5.
     """
 
     model: ModelDescription
@@ -403,6 +408,7 @@ class ModelReference:
     grf_source: str = "the table's grf_* columns"
     subject: str = "Winter's mean"
     header: TrialHeader | None = None
+    foot_grf_bw_pct: dict | None = None
 
     @property
     def is_winter(self) -> bool:
@@ -412,7 +418,7 @@ class ModelReference:
     def describe(self) -> list[str]:
         """One line per choice of the conversion (window, swing leg, HAT, GRF, subject), for outputs."""
         out = [f"reference: {self.subject} ({self.source})",
-               f"single support: {self.percent_start:.1f}-{self.percent_end:.1f} % of the stride, {self.window_source}; "
+               f"{'half stride' if self.model.swap_pairs else 'single support'}: {self.percent_start:.1f}-{self.percent_end:.1f} % of the stride, {self.window_source}; "
                f"timing {self.timing}: {self.duration_s:.3f} s",
                f"swing leg: {self.swing_source}", f"HAT: {self.hat_source}", f"GRF: {self.grf_source}",
                f"moments: {self.moments_source}"]
@@ -438,8 +444,34 @@ class ModelReference:
         names = self.model.segment_names
         free = self.model.free_segments(phase)
         ang, vel = self.angles_rad[0], self.velocities_rps[0]
+        if self.model.root == "free":
+            return self._contact_initial_state(phase)
         return InitialState(angles_rad={s: float(ang[names.index(s)]) for s in free},
                             velocities_rps={s: float(vel[names.index(s)]) for s in free})
+
+    def _contact_initial_state(self, phase: str):
+        """A free base's start: the reference pose moved the least onto the phase's contacts, at rest there.
+
+        The root joint starts at x = 0 and the height that puts the contacts on
+        the ground; the angles change by the least-norm correction that puts
+        every contact at y = 0 (:func:`gaitladder.simulation.state.consistent_state`),
+        the velocities by the projection that stops the contacts.
+        """
+        from gaitladder.dynamics.lagrange import derive
+        from gaitladder.simulation.simulator import InitialState
+        from gaitladder.simulation.state import consistent_state
+        eq = derive(self.model, phase)
+        names = self.model.segment_names
+        ang, vel = self.angles_rad[0], self.velocities_rps[0]
+        q = np.array([0.0 if c in ("root_x", "root_y") else ang[names.index(c)] for c in eq.coordinates])
+        qd = np.array([0.0 if c in ("root_x", "root_y") else vel[names.index(c)] for c in eq.coordinates])
+        if "root_y" in eq.coordinates and eq.contacts:  # first the height alone, then the least-norm correction
+            pos, _ = eq.constraint_residuals_fn(q, qd, np.zeros(2 * len(eq.contacts)))
+            q[eq.coordinates.index("root_y")] -= float(np.asarray(pos).ravel()[1])
+        if eq.contacts:
+            q, qd = consistent_state(eq, q, qd)
+        return InitialState(angles_rad=dict(zip(eq.coordinates, map(float, q))),
+                            velocities_rps=dict(zip(eq.coordinates, map(float, qd))))
 
 
 def _periodic_spline(pct, values):
@@ -451,9 +483,18 @@ def _periodic_spline(pct, values):
     return CubicSpline(p3, v3, bc_type="not-a-knot")
 
 
+HALF_STRIDE_PCT = (0.0, 50.0)
+"""Model 6's window, % of the stance leg's stride: its heel strike to the other heel strike (closed by the swap)."""
+
+
 def model_reference(model: ModelDescription, *, table: GaitTable | None = None, timing: str | None = None,
                     sample_interval_s: float = 0.001) -> ModelReference:
-    """Convert ``table`` (default Winter 1991) into ``model``'s reference over single support.
+    """Convert ``table`` (default Winter 1991) into ``model``'s reference over its window.
+
+    The window is single support for Models 1-5 (Winter's 10-50 %, or a gait trial's own
+    contralateral toe-off to heel strike) and the half stride (0-50 %, both feet) for a
+    swap model (Model 6). ``paper`` timing runs the stride at the paper's rate (single
+    support in 0.36 s), ``natural`` at the table's own stride time.
 
     Parameters
     ----------
@@ -473,11 +514,19 @@ def model_reference(model: ModelDescription, *, table: GaitTable | None = None, 
         raise GaitTableError(f"unknown timing {timing!r}; choose paper or natural")
     if model.mass_kg is None:
         raise GaitTableError(f"model {model.name} has no body mass; build it with mass_kg and height_m")
-    start_pct, end_pct = table.single_support_pct()
-    window_source = (WINTER_WINDOW if not table.is_trial else
-                     "the trial's own events (contralateral toe-off to contralateral heel strike)")
-    window = end_pct - start_pct
-    duration = PAPER_DURATION_S if timing == "paper" else table.stride_time_s * window / 100.0
+    ss_start, ss_end = table.single_support_pct()
+    single = ss_end - ss_start
+    if model.swap_pairs:
+        start_pct, end_pct = HALF_STRIDE_PCT
+        window_source = "the half stride, heel strike to the other leg's heel strike (closed by the swap)"
+        window = end_pct - start_pct
+        duration = window * (PAPER_DURATION_S / single if timing == "paper" else table.stride_time_s / 100.0)
+    else:
+        start_pct, end_pct = ss_start, ss_end
+        window_source = (WINTER_WINDOW if not table.is_trial else
+                         "the trial's own events (contralateral toe-off to contralateral heel strike)")
+        window = single
+        duration = PAPER_DURATION_S if timing == "paper" else table.stride_time_s * window / 100.0
     pct_per_s = window / duration
     n = int(math.floor(duration / sample_interval_s + 1e-9))
     t = np.arange(n + 1) * sample_interval_s
@@ -521,10 +570,22 @@ def model_reference(model: ModelDescription, *, table: GaitTable | None = None, 
         moments_source = ("table where known, inverse dynamics elsewhere" if np.any(np.isfinite(moments))
                           else "inverse dynamics")
         moments = _inverse_dynamics_moments(model, t, angles, velocities, moments)
-    grf = np.column_stack([_column_at(table, "grf_anterior_N_per_kg", pct),
-                           _column_at(table, "grf_vertical_N_per_kg", pct)]) / GRAVITY_MPS2 * 100.0
+    def foot_grf(prefix, shift):
+        return np.column_stack([_column_at(table, f"{prefix}grf_anterior_N_per_kg", pct + shift),
+                                _column_at(table, f"{prefix}grf_vertical_N_per_kg", pct + shift)]) / GRAVITY_MPS2 * 100.0
+
+    grf = foot_grf("", 0.0)
     grf_source = ("the stance foot's own force plate (the trial's grf_* columns)" if table.is_trial
                   else "the table's grf_* columns (Winter: the stance foot in single support)")
+    feet = None
+    if model.swap_pairs:  # both feet: the other foot's own plate, else the same curve half a stride later
+        from gaitladder.model.description import swapped_name
+        fc = model.foot_contact.segment
+        own_other = table.has("contralateral_grf_vertical_N_per_kg") and table.has("contralateral_grf_anterior_N_per_kg")
+        feet = {fc: grf, swapped_name(model, fc): foot_grf("contralateral_", 0.0) if own_other else foot_grf("", 50.0)}
+        grf = feet[fc] + feet[swapped_name(model, fc)]
+        grf_source += ("; the other foot's own plate (contralateral_grf_*)" if own_other
+                       else "; the other foot: the same curves shifted by 50 % of the stride")
     jangles, jsd = {}, {}
     for leg in ("stance", "swing"):
         for name in ("hip_flexion", "knee_flexion", "ankle_dorsiflexion"):
@@ -546,7 +607,7 @@ def model_reference(model: ModelDescription, *, table: GaitTable | None = None, 
         moments_nm=moments, grf_bw_pct=grf, joint_angles_deg=jangles, joint_angle_sd_deg=jsd,
         grf_y_sd_bw_pct=grf_sd, source=table.source, moments_source=moments_source, _splines=splines,
         window_source=window_source, swing_source=swing_source, hat_source=hat_source, grf_source=grf_source,
-        subject=table.subject_name(), header=table.header)
+        subject=table.subject_name(), header=table.header, foot_grf_bw_pct=feet)
 
 
 def _hat_and_pelvis(table, pct, pct_per_s):
