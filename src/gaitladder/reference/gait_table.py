@@ -626,9 +626,35 @@ def _moments(model, table, pct, *, own_swing=False):
                 column = f"contralateral_{column}"
             else:
                 shift = 50.0
-        w = _column_at(table, column, pct + shift)
+        rows = table.columns["percent_stride"]
+        if table.has(column) and not np.all(np.isfinite(table.columns[column][rows < 100.0 - 1e-9])):
+            w = _known_runs_at(rows, table.columns[column], pct + shift)
+        else:
+            w = _column_at(table, column, pct + shift)
         out.append(winter_moment_to_model(j, w * mass))
     return np.column_stack(out) if out else np.zeros((pct.size, 0))
+
+
+def _known_runs_at(rows_pct, values, pct):
+    """A column with unknown rows (e.g. a trial's moments where a foot is in stance on no plate) at ``pct``.
+
+    Each run of known rows gets its own cubic spline (linear for fewer than 4 rows), used up to one row
+    spacing beyond the run's ends (a window that ends between the last known row and the first unknown one,
+    e.g. at a heel strike, is still known there); NaN farther from known rows.
+    """
+    from gaitladder.reference.trial.events import runs
+    q = np.mod(pct, 100.0)
+    out = np.full(q.shape, np.nan)
+    ok = np.isfinite(values)
+    step = float(np.min(np.diff(rows_pct)))
+    for a, b in runs(ok):
+        p, v = rows_pct[a:b + 1], values[a:b + 1]
+        inside = (q >= p[0] - step) & (q <= p[-1] + step)
+        if p.size >= 4:
+            out[inside] = CubicSpline(p, v)(q[inside])
+        else:
+            out[inside] = np.interp(q[inside], p, v)
+    return out
 
 
 def reference_from_trajectory(model: ModelDescription, *, t_s, angles_rad, velocities_rps, moments_nm,

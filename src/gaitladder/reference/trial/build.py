@@ -14,6 +14,8 @@ from gaitladder.reference.trial import events as ev
 from gaitladder.reference.trial.axes import LabAxes, detect_axes
 from gaitladder.reference.trial.format import GaitTrial
 from gaitladder.reference.trial.lowpass import zero_lag_lowpass
+from gaitladder.reference.trial.moments import NOTE as moments_note
+from gaitladder.reference.trial.moments import leg_moments_nm
 from gaitladder.reference.trial.joint_centres import hip_joint_centres, mid_point
 from gaitladder.reference.trial.marker_sets import choose_marker_set
 from gaitladder.reference.trial.recording import SIDES, LabRecording
@@ -133,6 +135,7 @@ class _Kinematics:
     pelvis_fwd_m: np.ndarray | None
     heel_fwd_m: dict         # side -> (N,)
     toe_fwd_m: dict
+    leg_points_m: dict = field(default_factory=dict)  # side -> {"hip", "knee", "ankle", "toe": (N, 2) forward, up}
 
 
 def _marker_kinematics(recording, m, mset, axes, hip_method, events_for_neutral, notes):
@@ -145,7 +148,7 @@ def _marker_kinematics(recording, m, mset, axes, hip_method, events_for_neutral,
     mid_asis = 0.5 * (m[mset["right_asis"]] + m[mset["left_asis"]])
     pelvis_deg = ang.from_horizontal_deg(axes.sagittal(mid_psis), axes.sagittal(mid_asis))
     t = recording.time_s
-    joint, heel, toe = {}, {}, {}
+    joint, heel, toe, points = {}, {}, {}, {}
     for s in SIDES:
         knee = mid_point(m[mset[f"{s}_knee_lateral"]], m.get(mset.get(f"{s}_knee_medial")))
         ankle = mid_point(m[mset[f"{s}_ankle_lateral"]], m.get(mset.get(f"{s}_ankle_medial")))
@@ -158,6 +161,8 @@ def _marker_kinematics(recording, m, mset, axes, hip_method, events_for_neutral,
                                             knee=axes.sagittal(knee), ankle=axes.sagittal(ankle), heel=h, toe=f,
                                             foot_neutral=neutral)
         heel[s], toe[s] = h[:, 0], f[:, 0]
+        points[s] = {"hip": axes.sagittal(hips[s]), "knee": axes.sagittal(knee), "ankle": axes.sagittal(ankle),
+                     "toe": f}
         notes.append(f"{s} foot: heel -> toe line neutral (foot-flat) angle {neutral:.1f} deg")
     trunk = None
     thorax = [m[mset[r]] for r in ("c7", "sternum") if mset.get(r)]
@@ -166,7 +171,7 @@ def _marker_kinematics(recording, m, mset, axes, hip_method, events_for_neutral,
         trunk = ang.from_vertical_deg(axes.sagittal(0.5 * (hips["right"] + hips["left"])), top)
     return _Kinematics(time_s=t, joint_deg=joint, trunk_deg=trunk, pelvis_deg=pelvis_deg,
                        pelvis_fwd_m=axes.sagittal(mid_asis)[:, 0],
-                       heel_fwd_m=heel, toe_fwd_m=toe)
+                       heel_fwd_m=heel, toe_fwd_m=toe, leg_points_m=points)
 
 
 # --------------------------------------------------------------------------- ground reactions per foot
@@ -182,13 +187,14 @@ def _foot_states(events, side, t):
     return np.where(idx >= 0, stance_after[np.clip(idx, 0, None)], ~stance_after[0])
 
 
-def _foot_grf(plates, contacts, events, side, t, axes):
+def _foot_grf(plates, contacts, events, side, t, axes, *, cop_height=False):
     """One foot's GRF on the body (forward, up; N) and COP forward (m, lab) at times ``t``; NaN where unknown.
 
-    Known in swing (zero) and in a stance that one of the foot's plate contacts overlaps.
+    Known in swing (zero) and in a stance that one of the foot's plate contacts overlaps. With
+    ``cop_height`` the COP is (forward, up) (N, 2), m.
     """
     force = np.zeros((t.size, 2))
-    cop = np.full(t.size, np.nan)
+    cop = np.full((t.size, 2), np.nan)
     stance = _foot_states(events, side, t)
     known = ~stance
     mine = [c for c in contacts if c.side == side]
@@ -201,11 +207,12 @@ def _foot_grf(plates, contacts, events, side, t, axes):
         inside = (t >= c.on_s) & (t <= c.off_s)
         for k in (0, 1):
             force[inside, k] += np.interp(t[inside], p.time_s, f[:, k])
-        cop_fwd = axes.sagittal(p.cop_m)[:, 0]
-        ok = np.isfinite(cop_fwd)
-        cop[inside] = np.interp(t[inside], p.time_s[ok], cop_fwd[ok])
+        cop_sag = axes.sagittal(p.cop_m)
+        ok = np.all(np.isfinite(cop_sag), axis=1)
+        for k in (0, 1):
+            cop[inside, k] = np.interp(t[inside], p.time_s[ok], cop_sag[ok, k])
     force[~known] = np.nan
-    return force, cop
+    return force, (cop if cop_height else cop[:, 0])
 
 
 def _mass_from_plates(plates, contacts, events, axes, stride):
@@ -402,13 +409,15 @@ def build_trial(recording: LabRecording, *, side: str = "right", stride: int = 1
                         "feet; give --mass KG")
     if height is None:
         raise InputError(f"{rec.source}: no body height in the file; give --height M")
-    grf = None
+    grf = moments = None
     if contacts:
         tq = stride_s[0] + np.arange(0.0, 100.0 + 1e-9, STEP_PCT) / 100.0 * (stride_s[1] - stride_s[0])
         origin = float(np.interp(stride_s[0], kin.time_s, kin.heel_fwd_m[side]))
         grf = {s: _foot_grf(plates, contacts, events, s, tq, axes) + (origin,) for s in SIDES}
         notes.append(f"cop_origin = the {side} heel marker's forward position at the stride's first heel strike "
                      f"({origin:.4f} m along {axes.forward})")
+        moments = _leg_moments(kin, plates, contacts, events, axes, mass, height)
+        notes.append(moments_note)
     if rec.stored_angles_deg:
         notes.append("stored angle points (reported, not used; the table's angles are from the markers): "
                      + ", ".join(rec.stored_angles_deg))
@@ -420,13 +429,25 @@ def build_trial(recording: LabRecording, *, side: str = "right", stride: int = 1
                  f"thorax; hip flexion = thigh - pelvis; hip centres by {hip_method}, knee/ankle centres at the "
                  "epicondyles'/malleoli's mid-points")
     trial = _assemble(kin=kin, events=events, side=side, stride=stride_s, grf_by_side=grf, mass=mass,
-                      height=height, sources=[rec.source], notes=notes, mass_from=m_from, height_from=h_from)
+                      height=height, sources=[rec.source], notes=notes, moments_by_side=moments, mass_from=m_from,
+                      height_from=h_from)
     report = TrialReport(events=tuple(events), stride_s=stride_s,
                          single_support_s=_single_support(events, side, stride_s), contacts=tuple(contacts),
                          mass_from=f"{mass:.2f} kg, {m_from}", height_from=f"{height:.3f} m, {h_from}", axes=axes,
                          marker_preset=f"{mset.preset} ({', '.join(f'{k}={v}' for k, v in mset.labels.items())})",
                          notes=tuple(notes))
     return trial, report
+
+
+def _leg_moments(kin, plates, contacts, events, axes, mass, height):
+    """side -> {moment column: (time s, moment N*m)} of each leg at the marker frames (:mod:`.moments`)."""
+    out = {}
+    for s in SIDES:
+        force, cop = _foot_grf(plates, contacts, events, s, kin.time_s, axes, cop_height=True)
+        by_column = leg_moments_nm(time_s=kin.time_s, points_m=kin.leg_points_m[s], grf_n=force, cop_m=cop,
+                                   mass_kg=mass, height_m=height)
+        out[s] = {c: (kin.time_s, v) for c, v in by_column.items()}
+    return out
 
 
 def _single_support(events, side, stride_s):
