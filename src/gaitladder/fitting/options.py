@@ -98,12 +98,14 @@ class FitOptions:
 INVERSE_DYNAMICS_MOMENT_WEIGHT = 0.0
 """Default moment weight on a subject's reference whose moments are the model's own inverse dynamics.
 
-A C3D trial's moments are not measured (lab software's stored moments use their own signs), so the
-reference moments are the model's inverse dynamics of the reference kinematics with the stance foot
-flat for the whole window (:func:`gaitladder.reference.gait_table.model_reference`). They add nothing
-the angle tracking does not already ask for, and after heel rise they are the moments of the wrong
-contact: on the s2mLab trial (4 starts) Model 4 tracked its worst segment to 3.25 deg RMS with weight
-1.0 and to 0.00 deg with 0; Model 2 to 2.03 and 0.38 deg."""
+A gait trial without joint moments (a recording without force plates, or a table without moment
+columns; a C3D trial with plates has the lab's own inverse dynamics,
+:mod:`gaitladder.reference.trial.moments`, and takes the ordinary weight 1.0) has as reference moments
+the model's inverse dynamics of the reference kinematics with the stance foot flat for the whole window
+(:func:`gaitladder.reference.gait_table.model_reference`). They add nothing the angle tracking does not
+already ask for, and after heel rise they are the moments of the wrong contact: on the s2mLab trial
+without its moments (4 starts) Model 4 tracked its worst segment to 3.25 deg RMS with weight 1.0 and to
+0.00 deg with 0; Model 2 to 2.03 and 0.38 deg."""
 
 
 def default_moment_weight(model: ModelDescription, reference=None) -> float:
