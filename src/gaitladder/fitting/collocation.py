@@ -67,8 +67,11 @@ class HermiteSimpson:
     :meth:`parameters` gives the NLP parameters of another.
     """
 
-    def __init__(self, model, reference, opts, plan, brackets: tuple):
+    def __init__(self, model, reference, opts, plan, brackets: tuple, objective=None):
         self.model, self.opts, self.plan, self.brackets = model, opts, plan, tuple(brackets)
+        # objective: None (tracking) or a hook with point_function(model, opts) (the integrand, the tracking
+        # integrand's signature) and extend(tr) (its own constraints and terms), e.g. the prediction's.
+        self.objective = objective
         self.T = reference.duration_s
         self.names = model.segment_names
         self.S, self.m, self.K = len(self.names), len(model.moment_joints), opts.n_nodes
@@ -157,9 +160,12 @@ class HermiteSimpson:
         self.TS = [self._var(f"t_switch{k}", (1, 1), *self._switch_bounds(k)) for k in range(len(self.brackets))]
         coef = self._var("coef", (K + 2, m), -12.0, 12.0) * self.tau_scale
         self._eq(ca.mtimes(ca.DM(not_a_knot_rows(K)), coef) / self.tau_scale)
-        cost_fn = point_cost_function(self.model, self.opts)
+        self.coef = coef
+        cost_fn = (point_cost_function(self.model, self.opts) if self.objective is None
+                   else self.objective.point_function(self.model, self.opts))
         self.J = 0
         self.traj = []  # per phase: (point times, spec)
+        self.states = []  # per phase: (spec, Q, QD, QDD) symbols, for an objective's own constraints
         prev = None
         for p, (spec, edges) in enumerate(zip(self.plan, self._phase_edges())):
             times = []
@@ -186,7 +192,10 @@ class HermiteSimpson:
                                        ca.repmat(self.P_w, 1, P))
             self.J = self.J + ca.mtimes(integrand, self._simpson_weights(edges).T)
             self.traj.append((times, spec))
+            self.states.append((spec, Q, QD, QDD))
             prev = (spec, Q, QD)
+        if self.objective is not None:
+            self.objective.extend(self)
         self._finish_vector()
 
     def _row(self, times, diff=False):
@@ -350,16 +359,19 @@ class HermiteSimpson:
 class CollocationMethod:
     """Collocation of one model and plan: the cached NLP per bracket set, and the bracket moves."""
 
-    def __init__(self, model, reference, opts, plan):
+    def __init__(self, model, reference, opts, plan, *, objective=None):
         self.model, self.ref, self.opts, self.plan = model, reference, opts, plan
+        self.objective = objective
         self.h = reference.duration_s / opts.n_intervals
         self.iterations = 0
         self._p = None
 
     def _nlp(self, brackets) -> CompiledNLP:
         key = ("collocation", model_key(self.plan), tuple(s.name for s in self.plan), structural_options(self.opts),
-               float(self.ref.duration_s), tuple(brackets))
-        return compiled(key, lambda: CompiledNLP(HermiteSimpson(self.model, self.ref, self.opts, self.plan, brackets)))
+               float(self.ref.duration_s), tuple(brackets),
+               None if self.objective is None else self.objective.key)
+        return compiled(key, lambda: CompiledNLP(HermiteSimpson(self.model, self.ref, self.opts, self.plan, brackets,
+                                                                objective=self.objective)))
 
     def _solve_at(self, brackets, guess, tol):
         c = self._nlp(brackets)

@@ -1,0 +1,186 @@
+"""Ablations as description transforms: a model without one mechanism is a new description (a joint welded, a phase dropped).
+
+A model is data (:mod:`gaitladder.model.description`), so removing a mechanism
+is a function from one description to another; the derivation
+(:mod:`gaitladder.dynamics.lagrange`) then gives the ablated equations with no
+new code. Two transforms cover the mechanisms of the ladder:
+
+* :func:`weld` -- a joint locked at its standing angle: the child segment is
+  merged into its parent (mass, centre of mass and inertia lumped, its
+  landmarks and children carried over). Every local frame is the upright
+  standing pose (:mod:`gaitladder.conventions`), so the welded child keeps the
+  parent's absolute angle: a locked-straight knee means thigh angle = shank
+  angle, a locked ankle the foot at its standing (neutral) angle to the shank.
+* :func:`hold_feet_flat` -- the phases in which the stance foot is free (heel
+  rise about the metatarsal head) are dropped with their transitions: the foot
+  stays locked flat.
+
+:func:`ablate` applies the transform of a named mechanism (:data:`MECHANISMS`)
+and returns an :class:`Ablation`, which also maps the ablated model's angles
+back onto every segment of the original (:meth:`Ablation.expand_angles`).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from gaitladder.frozen import FrozenMap
+from gaitladder.model.description import Contact, FootContact, ModelDescription, Phase
+from gaitladder.model.ladder import _lump
+
+MECHANISMS = ("heel_rise", "knees", "swing_ankle")
+"""Mechanisms :func:`ablate` can remove: ``heel_rise`` (feet held flat), ``knees`` (locked straight),
+``swing_ankle`` (the swing foot locked at its neutral angle to the shank)."""
+
+
+@dataclass(frozen=True)
+class Ablation:
+    """A model with one mechanism removed.
+
+    Attributes
+    ----------
+    mechanism : str
+        One of :data:`MECHANISMS`.
+    original : ModelDescription
+    model : ModelDescription
+        The transformed description (named ``<original>_without_<mechanism>``).
+    welded : mapping of str to str
+        Each segment merged away -> the segment of ``model`` it now moves with (same absolute angle).
+    """
+
+    mechanism: str
+    original: ModelDescription
+    model: ModelDescription
+    welded: FrozenMap
+
+    def expand_angles(self, angles_rad) -> np.ndarray:
+        """Angles of every segment of the original from the ablated model's angles.
+
+        Parameters
+        ----------
+        angles_rad : array_like, shape (P, S_ablated)
+            In ``model.segment_names`` order, rad (rates map the same way).
+
+        Returns
+        -------
+        ndarray, shape (P, S_original), rad
+        """
+        a = np.atleast_2d(np.asarray(angles_rad, dtype=float))
+        names = self.model.segment_names
+        cols = [a[:, names.index(self.welded.get(s, s))] for s in self.original.segment_names]
+        return np.column_stack(cols)
+
+
+def weld(model: ModelDescription, child: str, *, name: str | None = None) -> ModelDescription:
+    """``model`` with segment ``child`` merged into its parent at the standing (zero relative) angle.
+
+    The parent keeps its name, joint and actuation; its mass, centre of mass and
+    inertia become those of parent + child; the child's landmarks join the
+    parent's (shifted by the child's joint position; a name the parent already
+    has at another place becomes ``<child>_<landmark>``); the child's children
+    hang from the parent; contacts and the foot contact on the child move to
+    the parent. Raises ValueError when the child is the root, or a phase locks
+    the child at an angle the parent does not share.
+    """
+    seg = model.segment(child)
+    if seg.parent is None:
+        raise ValueError(f"model {model.name}: {child} is the root; it has no joint to weld")
+    parent = model.segment(seg.parent)
+    jx, jy = seg.joint_position_in_parent_m
+    shift = lambda v: (v[0] + jx, v[1] + jy)  # noqa: E731 -- child frame -> parent frame (same orientation)
+    mass, com, inertia = _lump([(parent.mass_kg, parent.com_m, parent.inertia_kgm2),
+                                (seg.mass_kg, shift(seg.com_m), seg.inertia_kgm2)])
+    points = dict(parent.points_m)
+    renamed = {}
+    for label, v in seg.points_m.items():
+        p = shift(v)
+        if label in points and points[label] != p:
+            renamed[label] = f"{child}_{label}"
+        else:
+            renamed[label] = label
+        points[renamed[label]] = p
+    merged = replace(parent, com_m=com, mass_kg=mass, inertia_kgm2=inertia, points_m=FrozenMap(points))
+    segments = []
+    for s in model.segments:
+        if s.name == child:
+            continue
+        if s.name == parent.name:
+            segments.append(merged)
+        elif s.parent == child:
+            segments.append(replace(s, parent=parent.name, joint_position_in_parent_m=shift(s.joint_position_in_parent_m)))
+        else:
+            segments.append(s)
+    phases = []
+    for ph in model.phases:
+        locked = dict(ph.locked_rad)
+        if child in locked:
+            if locked.get(parent.name) != locked[child]:
+                raise ValueError(f"model {model.name}: phase {ph.name} locks {child} but not {parent.name} at the "
+                                 f"same angle; it cannot be welded to its parent")
+            del locked[child]
+        contacts = tuple(Contact(segment=parent.name, point=renamed[c.point]) if c.segment == child else c
+                         for c in ph.contacts)
+        phases.append(Phase(name=ph.name, locked_rad=FrozenMap(locked), contacts=contacts))
+    foot = model.foot_contact
+    if foot is not None and foot.segment == child:
+        foot = FootContact(segment=parent.name, heel_m=shift(foot.heel_m), mtp_m=shift(foot.mtp_m))
+    return replace(model, name=name or model.name, segments=tuple(segments), phases=tuple(phases), foot_contact=foot)
+
+
+def hold_feet_flat(model: ModelDescription, *, name: str | None = None) -> ModelDescription:
+    """``model`` without the phases in which its stance foot is free (heel rise), and their transitions.
+
+    Raises ValueError when the model has no foot contact or no such phase.
+    """
+    foot = model.foot_contact
+    if foot is None:
+        raise ValueError(f"model {model.name} has no stance foot; there is no heel rise to remove")
+    dropped = {p.name for p in model.phases if foot.segment not in p.locked_rad}
+    if not dropped:
+        raise ValueError(f"model {model.name}: its stance foot is locked in every phase; there is no heel rise to "
+                         f"remove")
+    kept = tuple(p for p in model.phases if p.name not in dropped)
+    if not kept:
+        raise ValueError(f"model {model.name}: its stance foot is free in every phase; there is no flat-foot phase "
+                         f"to keep")
+    transitions = tuple(t for t in model.transitions if t.from_phase not in dropped and t.to_phase not in dropped)
+    return replace(model, name=name or model.name, phases=kept, transitions=transitions)
+
+
+def _knee_segments(model: ModelDescription) -> tuple:
+    """Segments whose inboard joint is a knee (``*_knee``), outermost first (so chains weld in order)."""
+    return tuple(s.name for s in reversed(model.segments) if s.joint.endswith("knee"))
+
+
+def ablate(model: ModelDescription, mechanism: str) -> Ablation:
+    """``model`` without ``mechanism`` (one of :data:`MECHANISMS`) as an :class:`Ablation`.
+
+    Raises ValueError naming the problem when the mechanism is unknown or the model does not have it.
+    """
+    if mechanism not in MECHANISMS:
+        raise ValueError(f"unknown mechanism {mechanism!r}; choose one of {', '.join(MECHANISMS)}")
+    name = f"{model.name}_without_{mechanism}"
+    welded = {}
+    if mechanism == "heel_rise":
+        out = hold_feet_flat(model, name=name)
+    else:
+        if mechanism == "knees":
+            children = _knee_segments(model)
+        else:
+            children = tuple(s.name for s in model.segments if s.joint == "swing_ankle")
+        if not children:
+            what = "knee" if mechanism == "knees" else "swing ankle"
+            raise ValueError(f"model {model.name} has no {what} joint to lock")
+        out = model
+        for c in children:
+            parent = out.segment(c).parent
+            out = weld(out, c, name=name)
+            for k, v in list(welded.items()):
+                if v == c:
+                    welded[k] = parent
+            welded[c] = parent
+    return Ablation(mechanism=mechanism, original=model, model=out, welded=FrozenMap(welded))
+
+
+__all__ = ["Ablation", "MECHANISMS", "ablate", "hold_feet_flat", "weld"]
