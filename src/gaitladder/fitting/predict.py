@@ -233,11 +233,11 @@ class PredictionObjective:
             i = names.index(s)
             tr._eq(qT[i] - q0[i])
             tr._eq(vT[i] - v0[i])
-        for spec, Q, QD, QDD in tr.states:
+        for k, (spec, Q, QD, QDD) in enumerate(tr.states):
             sel, off = full_selection(model, spec.eq)
             P = Q.shape[1]
             qf = ca.mtimes(ca.DM(sel), Q) + ca.repmat(ca.DM(off), 1, P)
-            out = spec.dyn.outputs.map(P)(Q, QD, QDD, ca.repmat(tr.P_dyn[tr.states.index((spec, Q, QD, QDD))], 1, P))
+            out = _grf_function(spec).map(P)(Q, QD, QDD, ca.repmat(tr.P_dyn[k], 1, P))
             fx, fy, cop_moment = out[0, :] / bw, out[1, :] / bw, out[2, :] / bw
             tr._ineq(fy, 0.0, np.inf)
             tr._ineq(fx - FRICTION * fy, -np.inf, 0.0)
@@ -260,6 +260,15 @@ class PredictionObjective:
         smooth = smoothness_expression(ca.mtimes(ca.DM(design), tr.coef), tr.tau_scale, self.smoothness_weight)
         tr.J = effort + smooth
         tr.terms = {"effort": effort, "smoothness": smooth}
+
+
+def _grf_function(spec) -> ca.Function:
+    """``(q, qd, qdd, p) -> (grf_x N, grf_y N, cop_moment N*m)`` of a phase: the outputs' first three rows only
+    (the energies and centre of mass rows would otherwise enter every Hessian evaluation)."""
+    n, dyn = spec.eq.n, spec.dyn
+    q, qd, qdd, p = ca.SX.sym("q", n), ca.SX.sym("qd", n), ca.SX.sym("qdd", n), ca.SX.sym("p", dyn.params.size)
+    return ca.Function("grf", [q, qd, qdd, p], [dyn.outputs(q, qd, qdd, p)[0:3]],
+                       {"is_diff_in": [True, True, True, False]})
 
 
 def _node_design(tr) -> np.ndarray:

@@ -90,6 +90,16 @@ def write_fit_dir(result: FitResult, out_dir, *, extra: dict | None = None) -> P
     return place_result(out_dir, fit_files(result, extra=extra), complete=bool(result.success), summary="fit.json")
 
 
+def write_predict_dir(result: FitResult, out_dir, *, predict_json: dict, extra: dict | None = None) -> Path:
+    """Write a prediction: the five fit files of its :class:`FitResult` plus ``predict.json``, atomically.
+
+    As :func:`write_fit_dir`: one that did not converge goes beside a good result, never over it.
+    """
+    files = fit_files(result, extra=extra)
+    files["predict.json"] = json.dumps(_jsonable(predict_json), indent=2, allow_nan=False) + "\n"
+    return place_result(out_dir, files, complete=bool(result.success), summary="fit.json")
+
+
 @dataclass(frozen=True)
 class LoadedFit:
     """A fit directory read back: enough to re-simulate it.

@@ -95,6 +95,8 @@ ANIMATION_FRAMES = Range("frame count", "frames", 1, 3000, "--fps 100 for 0.36 s
 CUTOFF_HZ = Range("filter cut-off", "Hz", 0.5, 50.0, "--cutoff 6")
 STRIDE_INDEX = Range("stride", "", 1, 10000, "--stride 1", integer=True)
 STRIDE_TIME_S = Range("stride time", "s", 0.3, 3.0, "--stride-time 1.1")
+WALKING_SPEED_MPS = Range("walking speed", "m/s", 0.2, 3.0, "--speed 0.86")
+"""Mean horizontal speed of the centre of mass asked of a prediction (slow walking to fast running)."""
 
 SEGMENT_ANGLE_DEG = Range("segment angle", "deg", -360.0, 360.0, "12.5 (absolute angle, deg)")
 """An absolute segment angle of a state (initial_state.json): within one turn either way."""

@@ -1,0 +1,81 @@
+"""``gaitladder predict``: the effort-minimising gait of a model at a given speed, nothing tracked; ablations by prediction."""
+from __future__ import annotations
+
+from gaitladder.cli.registry import (DEFAULT_NODES, EXIT_NOT_CONVERGED, EXIT_OK, Ui, add_model_argument,
+                                     add_out_argument, add_subject_arguments, bounded, build_subject_model,
+                                     node_count, stride_seconds, subcommand, subject)
+from gaitladder.errors import InputError
+from gaitladder.storage import limits
+
+MECHANISM_NAMES = ("heel_rise", "knees", "swing_ankle")  # gaitladder.model.ablation.MECHANISMS (not imported: fast --help)
+
+
+def _predict_arguments(p):
+    add_model_argument(p)
+    p.add_argument("--speed", type=bounded(limits.WALKING_SPEED_MPS, option="--speed"), required=True,
+                   metavar="M_S", help=f"mean horizontal speed of the centre of mass, m/s, "
+                                       f"{limits.WALKING_SPEED_MPS.text()}")
+    p.add_argument("--stride-time", type=stride_seconds, metavar="S",
+                   help="stride duration, s, 0.3-3 (default Winter's 1.1396 s); the single-support window of "
+                        "Models 1-5 is 40 %% of it")
+    p.add_argument("--without", choices=MECHANISM_NAMES, metavar="MECHANISM",
+                   help="predict the model without one mechanism: heel_rise (feet held flat), knees (locked "
+                        "straight), swing_ankle (locked at neutral)")
+    p.add_argument("--mechanisms", action="store_true",
+                   help="predict the model and each ablation of it: DIR/full/, DIR/without_<mechanism>/ and the "
+                        "table DIR/mechanisms.csv, .md")
+    p.add_argument("--start", choices=("fit", "winter"), default="fit",
+                   help="initial guess: a tracking fit of Winter's data (default) or Winter's data itself")
+    p.add_argument("--nodes", type=node_count, default=DEFAULT_NODES, metavar="K",
+                   help=f"moment nodes per joint, {limits.MOMENT_NODES.text()} (default {DEFAULT_NODES})")
+    p.add_argument("--max-iter", type=bounded(limits.MAX_ITER, option="--max-iter"), default=3000, metavar="N",
+                   help="IPOPT iteration limit (default 3000); a prediction that stops at it has not converged "
+                        "(exit code 3)")
+    add_subject_arguments(p)
+    add_out_argument(p, kind="dir", help="output directory: the fit files (trajectory.csv, reference.csv, "
+                                         "moments.csv, initial_state.json, fit.json) and predict.json; one that "
+                                         "does not converge never replaces a good one (DIR.failed-...)")
+
+
+@subcommand("predict", help="Predict the gait that minimises effort at a given speed (nothing tracked); "
+                            "--without/--mechanisms: ablations by prediction.", arguments=_predict_arguments)
+def run_predict(args, ui: Ui) -> int:
+    from gaitladder.fitting.predict import PredictOptions
+    from gaitladder.storage.atomic import check_output_dir
+    from gaitladder.storage.fit_dir import write_predict_dir
+    from gaitladder.study.prediction import predict_mechanisms, run_prediction
+
+    if args.mechanisms and args.without:
+        raise InputError("--mechanisms predicts every ablation itself; drop --without, or drop --mechanisms")
+    if args.stride_time is not None:
+        limits.STRIDE_TIME_S.check(args.stride_time, where="--stride-time: ")
+    model = build_subject_model(args)
+    out = check_output_dir(args.out)
+    opts = PredictOptions(speed_mps=args.speed, start=args.start, n_nodes=args.nodes, max_iter=args.max_iter)
+    extra = {"subject": subject(args)[2], "prediction": True}
+    if args.mechanisms:
+        res = predict_mechanisms(out, model, options=opts, stride_time_s=args.stride_time, extra=extra,
+                                 progress=ui.progress)
+        ui.note(f"wrote {res.out_dir}")
+        ui.print((res.out_dir / "mechanisms.md").read_text(encoding="utf-8"))
+        return EXIT_OK if res.complete else EXIT_NOT_CONVERGED
+    try:
+        run = run_prediction(model, options=opts, stride_time_s=args.stride_time, mechanism=args.without,
+                             progress=ui.progress)
+    except ValueError as exc:
+        if args.without:  # the mechanism does not apply to this model
+            raise InputError(f"--without {args.without}: {exc}; choose another mechanism or model") from None
+        raise
+    written = write_predict_dir(run.result.fit, out, predict_json=run.summary, extra=extra)
+    r, s = run.result, run.summary
+    for w in r.fit.warnings:
+        ui.warn(w)
+    fe, wi = s["vs_winter"]["grf_features"], s["vs_winter"]["winter_grf_features"]
+    ui.note(f"{r.fit.status}: effort {r.effort:.4g} (+ smoothness {r.smoothness:.3g}), centre of mass speed "
+            f"{r.resim_com_speed_mps:.4g} m/s (asked {args.speed:g}), vertical GRF first peak "
+            f"{fe['first_peak_bw_pct']:.1f} / trough {fe['trough_bw_pct']:.1f} % BW (Winter "
+            f"{wi['first_peak_bw_pct']:.1f} / {wi['trough_bw_pct']:.1f}), {r.fit.wall_time_s:.1f} s; wrote {written}")
+    if r.fit.success:
+        return EXIT_OK
+    ui.warn(f"the prediction did not converge ({r.fit.status}); wrote it to {written}")
+    return EXIT_NOT_CONVERGED

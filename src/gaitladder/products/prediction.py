@@ -1,0 +1,151 @@
+"""A prediction's products: ``predict.json`` (the emergent gait against Winter's) and the mechanisms table across ablated predictions.
+
+The comparison is made on the *original* model's segments: an ablated
+prediction's welded segments take the angle of the segment they move with
+(:meth:`gaitladder.model.ablation.Ablation.expand_angles`), so every row of the
+mechanisms table covers the same segments. GRF features are those of the
+paper's mechanisms table (:func:`gaitladder.products.tables.grf_features`:
+first peak, midstance trough, second peak, horizontal extremes).
+"""
+from __future__ import annotations
+
+from dataclasses import asdict
+import math
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+from gaitladder.conventions import DEG_PER_RAD
+from gaitladder.products.tables import GrfFeatures, grf_features
+
+FEATURES = ("first_peak_bw_pct", "first_peak_time_s", "trough_bw_pct", "trough_time_s", "second_peak_bw_pct",
+            "second_peak_time_s", "grf_x_min_bw_pct", "grf_x_max_bw_pct")
+"""The GRF features of the mechanisms table (% body weight, s)."""
+
+
+def _features_dict(fe: GrfFeatures) -> dict:
+    d = asdict(fe)
+    return {k: d[k] for k in FEATURES}
+
+
+def predicted_features(result) -> dict:
+    """GRF features (:data:`FEATURES`) of a prediction's re-simulation, on its reference's time samples."""
+    sim, ref = result.fit.simulation, result.fit.reference
+    grf = np.column_stack([np.interp(ref.t_s, sim.t_s, sim.grf_n[:, i]) for i in range(2)]) / sim.body_weight_n * 100
+    return _features_dict(grf_features(ref.t_s, grf))
+
+
+def winter_features(reference) -> dict:
+    """GRF features (:data:`FEATURES`) of a reference (Winter's)."""
+    return _features_dict(grf_features(reference.t_s, reference.grf_bw_pct))
+
+
+def angle_rms_vs(result, original_reference, *, ablation=None) -> dict:
+    """RMS (deg) of every segment of the original model's reference against the prediction's re-simulation.
+
+    ``ablation`` (an :class:`~gaitladder.model.ablation.Ablation`) expands an ablated prediction's angles onto
+    the original segments; None: the prediction is of the original model itself.
+    """
+    sim = result.fit.simulation
+    ang = CubicSpline(sim.t_s, sim.angles_rad, axis=0)(original_reference.t_s)
+    if ablation is not None:
+        ang = ablation.expand_angles(ang)
+    names = original_reference.model.segment_names
+    return {s: float(np.sqrt(np.mean(((ang[:, i] - original_reference.angles_rad[:, i]) * DEG_PER_RAD) ** 2)))
+            for i, s in enumerate(names)}
+
+
+def predict_summary(result, *, original_reference, stride_time_s: float, ablation=None) -> dict:
+    """The content of ``predict.json`` (JSON-able; NaN stays NaN here, the writer makes it null).
+
+    Keys: ``model``, ``mechanism_removed``, ``speed_mps`` (asked), ``com_speed_mps`` (optimiser) and
+    ``resim_com_speed_mps``, ``stride_time_s``, ``duration_s``, ``objective`` (``total``, ``effort``,
+    ``smoothness``, ``smoothness_weight``), ``closure``, ``solver_status``, ``success``, ``wall_time_s``,
+    ``resim_max_deviation_deg``, ``switch_times_s``, ``vs_winter`` (``angle_rms_deg`` per original segment,
+    ``grf_features`` predicted and ``winter_grf_features``), ``reference_com_speed_mps`` (the reference's own
+    kinematics on this model: the speed a tracking fit walks at).
+    """
+    from gaitladder.fitting.predict import com_speed_mps
+    fit = result.fit
+    ref = fit.reference
+    closure = result.closure
+    return {
+        "model": fit.model.name,
+        "mechanism_removed": None if ablation is None else ablation.mechanism,
+        "speed_mps": result.options.speed_mps,
+        "com_speed_mps": result.com_speed_mps,
+        "resim_com_speed_mps": result.resim_com_speed_mps,
+        "reference_com_speed_mps": com_speed_mps(ref.model, ref.t_s, ref.angles_rad),
+        "stride_time_s": stride_time_s,
+        "duration_s": result.duration_s,
+        "objective": {"total": result.objective, "effort": result.effort, "smoothness": result.smoothness,
+                      "smoothness_weight": result.options.smoothness_weight},
+        "closure": {"periodic": list(closure.periodic), "swing_foot": closure.swing_foot,
+                    "start_com_vy_mps": closure.start_com_vy_mps,
+                    "joint_ranges_deg": {r[0]: [r[3] * DEG_PER_RAD, r[4] * DEG_PER_RAD] for r in closure.ranges}},
+        "start": result.options.start,
+        "solver_status": fit.status, "success": fit.success, "wall_time_s": fit.wall_time_s,
+        "resim_max_deviation_deg": fit.resim_max_deviation_deg, "switch_times_s": list(fit.switch_times_s),
+        "vs_winter": {"angle_rms_deg": angle_rms_vs(result, original_reference, ablation=ablation),
+                      "grf_features": predicted_features(result),
+                      "winter_grf_features": winter_features(original_reference)},
+    }
+
+
+def mechanisms_rows(summaries: dict) -> list[dict]:
+    """Rows of the prediction mechanisms table from ``predict.json`` contents.
+
+    ``summaries``: row name -> summary, with ``"full"`` the unablated prediction. Rows: ``winter``, then each
+    prediction, then ``produced_by_<mechanism>`` = full minus without-it (what the mechanism produces when
+    nothing is tracked). Each row: ``row``, the :data:`FEATURES`, ``effort``, ``success``.
+    """
+    rows = []
+    any_summary = next(iter(summaries.values()))
+    rows.append({"row": "winter", **any_summary["vs_winter"]["winter_grf_features"], "effort": math.nan,
+                 "success": ""})
+    for name, s in summaries.items():
+        rows.append({"row": name, **s["vs_winter"]["grf_features"], "effort": s["objective"]["effort"],
+                     "success": bool(s["success"])})
+    full = summaries.get("full")
+    if full is not None:
+        for name, s in summaries.items():
+            if name == "full":
+                continue
+            a, b = full["vs_winter"]["grf_features"], s["vs_winter"]["grf_features"]
+            rows.append({"row": f"produced_by_{s['mechanism_removed']}",
+                         **{k: _diff(a[k], b[k]) for k in FEATURES},
+                         "effort": full["objective"]["effort"] - s["objective"]["effort"],
+                         "success": bool(full["success"] and s["success"])})
+    return rows
+
+
+def _diff(a, b) -> float:
+    return math.nan if a is None or b is None or not (math.isfinite(a) and math.isfinite(b)) else a - b
+
+
+def _cell(v) -> str:
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, str):
+        return v
+    return "" if v is None or not math.isfinite(v) else f"{v:.4g}"
+
+
+def mechanisms_csv(rows: list[dict]) -> str:
+    """``mechanisms.csv`` of :func:`mechanisms_rows`."""
+    cols = ["row", *FEATURES, "effort", "success"]
+    return "\n".join([",".join(cols)] + [",".join(_cell(r[c]) for c in cols) for r in rows]) + "\n"
+
+
+def mechanisms_markdown(rows: list[dict], *, preface: str = "") -> str:
+    """``mechanisms.md``: the table of :func:`mechanisms_rows` (vertical GRF features and effort)."""
+    cols = ["row", "first_peak_bw_pct", "trough_bw_pct", "second_peak_bw_pct", "grf_x_min_bw_pct",
+            "grf_x_max_bw_pct", "effort", "success"]
+    head = ["", "| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    lines = ([preface] if preface else []) + head
+    lines += ["| " + " | ".join(_cell(r[c]) for c in cols) + " |" for r in rows]
+    return "\n".join(lines) + "\n"
+
+
+__all__ = ["FEATURES", "angle_rms_vs", "mechanisms_csv", "mechanisms_markdown", "mechanisms_rows",
+           "predict_summary", "predicted_features", "winter_features"]

@@ -1,0 +1,131 @@
+"""Predictions as a study: one model (or one ablation of it) predicted at a speed and stride time, and the ablation set behind the mechanisms table.
+
+The window is the model's own (:func:`gaitladder.reference.gait_table.model_reference`
+under natural timing: for the single-support Models 1-5, 10-50 % of the
+stride, i.e. 40 % of ``stride_time_s``); Winter's 1991 curves, re-timed to the
+stride, are the start and what the emergent gait is compared with -- never a
+tracking target.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Callable
+
+from gaitladder.fitting.predict import PredictOptions, PredictResult, predict
+from gaitladder.model.ablation import MECHANISMS, Ablation, ablate
+from gaitladder.model.description import ModelDescription
+from gaitladder.products.prediction import predict_summary
+from gaitladder.reference.gait_table import WINTER_STRIDE_TIME_S, load_winter1991, model_reference
+
+
+@dataclass(frozen=True)
+class PredictionRun:
+    """One prediction and its ``predict.json`` content.
+
+    Attributes
+    ----------
+    name : str
+        ``"full"`` or ``"without_<mechanism>"``.
+    result : PredictResult
+    ablation : Ablation or None
+    summary : dict
+        :func:`gaitladder.products.prediction.predict_summary`.
+    """
+
+    name: str
+    result: PredictResult
+    ablation: Ablation | None
+    summary: dict
+
+
+def winter_table(stride_time_s: float | None):
+    """Winter's 1991 table, re-timed to ``stride_time_s`` (s; None: Winter's own 1.1396 s)."""
+    table = load_winter1991()
+    return table if stride_time_s is None else replace(table, stride_time_s=float(stride_time_s))
+
+
+def run_prediction(model: ModelDescription, *, options: PredictOptions, stride_time_s: float | None = None,
+                   mechanism: str | None = None, progress: Callable[[str], None] | None = None) -> PredictionRun:
+    """Predict ``model`` (without ``mechanism``, one of :data:`gaitladder.model.ablation.MECHANISMS`).
+
+    Raises ValueError when the mechanism does not apply to the model.
+    """
+    table = winter_table(stride_time_s)
+    stride = table.stride_time_s
+    ab = ablate(model, mechanism) if mechanism else None
+    target = ab.model if ab is not None else model
+    original_ref = model_reference(model, table=table, timing="natural")
+    ref = original_ref if ab is None else model_reference(target, table=table, timing="natural")
+    result = predict(target, ref, options=options, progress=progress)
+    summary = predict_summary(result, original_reference=original_ref, stride_time_s=stride, ablation=ab)
+    return PredictionRun(name="full" if ab is None else f"without_{mechanism}", result=result, ablation=ab,
+                         summary=summary)
+
+
+def applicable_mechanisms(model: ModelDescription) -> tuple:
+    """The mechanisms of :data:`MECHANISMS` that ``model`` has (the ablations that can be made of it)."""
+    out = []
+    for m in MECHANISMS:
+        try:
+            ablate(model, m)
+        except ValueError:
+            continue
+        out.append(m)
+    return tuple(out)
+
+
+@dataclass(frozen=True)
+class MechanismsResult:
+    """The ablation set: ``runs`` (name -> :class:`PredictionRun`, ``"full"`` first), the table rows, where written."""
+
+    out_dir: Path
+    runs: dict
+    rows: list
+    complete: bool
+
+
+def predict_mechanisms(out, model: ModelDescription, *, options: PredictOptions, stride_time_s: float | None = None,
+                       mechanisms: tuple | None = None, extra: dict | None = None,
+                       progress: Callable[[str], None] | None = None) -> MechanismsResult:
+    """Predict ``model`` and each ablation of it; write ``<name>/`` prediction directories and ``mechanisms.csv``/``.md``.
+
+    The directory is written as a whole (atomically); when a prediction did not converge it never replaces a
+    good one (it goes beside it, as a fit does). ``mechanisms``: default every applicable one.
+    """
+    from gaitladder.products.prediction import mechanisms_csv, mechanisms_markdown, mechanisms_rows
+    from gaitladder.storage.atomic import (discard, failed_path, holds_good_result, make_temp_dir,
+                                           move_dir_into_place, usual_permissions)
+    from gaitladder.storage.fit_dir import write_predict_dir
+
+    say = progress or (lambda msg: None)
+    out = Path(out)
+    mechs = applicable_mechanisms(model) if mechanisms is None else tuple(mechanisms)
+    runs = {}
+    for mech in (None,) + mechs:
+        say(f"predicting {model.name}" + (f" without {mech}" if mech else ""))
+        run = run_prediction(model, options=options, stride_time_s=stride_time_s, mechanism=mech, progress=say)
+        runs[run.name] = run
+    rows = mechanisms_rows({k: r.summary for k, r in runs.items()})
+    complete = all(r.result.fit.success for r in runs.values())
+    target = out if complete or not holds_good_result(out, summary="full/fit.json") else failed_path(out)
+    tmp = make_temp_dir(out.parent, name=out.name)
+    try:
+        for name, r in runs.items():
+            write_predict_dir(r.result.fit, tmp / name, predict_json=r.summary, extra=extra)
+        preface = (f"# What each mechanism produces when nothing is tracked: {model.name}, effort-minimising "
+                   f"prediction at {options.speed_mps:g} m/s\n\nRows: Winter's features, each prediction, and "
+                   f"produced_by_<mechanism> = full minus the prediction without it (GRF in % body weight).")
+        (tmp / "mechanisms.csv").write_text(mechanisms_csv(rows), encoding="utf-8")
+        (tmp / "mechanisms.md").write_text(mechanisms_markdown(rows, preface=preface), encoding="utf-8")
+        usual_permissions(tmp, directory=True)
+        for f in tmp.iterdir():
+            usual_permissions(f, directory=f.is_dir())
+        move_dir_into_place(tmp, target)
+    finally:
+        discard(tmp)
+    return MechanismsResult(out_dir=target, runs=runs, rows=rows, complete=complete)
+
+
+__all__ = ["MechanismsResult", "PredictionRun", "WINTER_STRIDE_TIME_S", "applicable_mechanisms",
+           "predict_mechanisms", "run_prediction", "winter_table"]

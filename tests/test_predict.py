@@ -1,0 +1,182 @@
+"""Prediction: the effort objective and its gradient, a compass with a known (passive) optimum, the speed constraint in the outputs, the mechanisms table."""
+from __future__ import annotations
+
+import json
+import math
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from gaitladder.dynamics.actuation import MomentSchedule
+from gaitladder.dynamics.kinematics import world_points
+from gaitladder.fitting.collocation import HermiteSimpson
+from gaitladder.fitting.effort import effort_of, effort_point_function, smoothness_of
+from gaitladder.fitting.predict import (PredictionObjective, PredictOptions, com_speed_mps, com_velocity_mps,
+                                        predict, step_closure)
+from gaitladder.fitting.transcription import phase_plan
+from gaitladder.frozen import FrozenMap
+from gaitladder.model.description import ModelDescription, Phase, Segment
+from gaitladder.products.prediction import FEATURES, mechanisms_csv, mechanisms_rows
+from gaitladder.reference.gait_table import reference_from_trajectory
+from gaitladder.simulation.simulator import InitialState, simulate
+
+from cli_helpers import run
+
+T_COMPASS = 0.4
+
+
+def _compass() -> ModelDescription:
+    """An inverted stance leg (unactuated, pinned at the ground) with a swing leg hanging from its top (hip moment)."""
+    leg = Segment(name="stance_leg", parent=None, joint="ground", joint_position_in_parent_m=(0.0, 0.0),
+                  com_m=(0.0, 0.6), mass_kg=40.0, inertia_kgm2=1.0, actuated=False,
+                  points_m=FrozenMap({"contact": (0.0, 0.0), "hip": (0.0, 1.0)}))
+    swing = Segment(name="swing_leg", parent="stance_leg", joint="swing_hip", joint_position_in_parent_m=(0.0, 1.0),
+                    com_m=(0.0, -0.4), mass_kg=10.0, inertia_kgm2=0.5, actuated=True,
+                    points_m=FrozenMap({"hip": (0.0, 0.0), "end": (0.0, -1.0)}))
+    return ModelDescription(name="compass", segments=(leg, swing), phases=(Phase(name="single_support"),),
+                            transitions=(), gravity_mps2=9.81, root_origin_m=(0.0, 0.0), foot_contact=None,
+                            mass_kg=50.0, height_m=1.0)
+
+
+def _zero(model, duration_s=T_COMPASS):
+    return MomentSchedule(joints=model.moment_joints, times_s=np.linspace(0.0, duration_s, 5),
+                          nodes_nm=np.zeros((5, 1)))
+
+
+def _symmetric_passive_step(model):
+    """A passive step symmetric about midstance: zero moments, through q = 0 at T/2 (reversible, mirror-symmetric)."""
+    half = simulate(model, moments=_zero(model, T_COMPASS / 2),
+                    initial=InitialState(angles_rad={"stance_leg": 0.0, "swing_leg": 0.0},
+                                         velocities_rps={"stance_leg": -1.2, "swing_leg": 1.5}),
+                    duration_s=T_COMPASS / 2, rtol=1e-11, atol=1e-12)
+    q_end, v_end = half.angles_rad[-1], half.velocities_rps[-1]
+    start = InitialState(angles_rad=dict(zip(model.segment_names, map(float, -q_end))),
+                         velocities_rps=dict(zip(model.segment_names, map(float, v_end))))
+    return simulate(model, moments=_zero(model),
+                    initial=start, duration_s=T_COMPASS, rtol=1e-11, atol=1e-12)
+
+
+# --------------------------------------------------------------------------- the objective
+
+def test_effort_integrand_and_quadrature_against_analytic_values():
+    model = _compass()
+    f = effort_point_function(model)
+    S = len(model.segment_names)
+    w = np.zeros(2 * S + 4)
+    w[2 * S] = model.total_mass_kg
+    assert float(f(np.zeros(S), np.zeros(S), [100.0], np.zeros(2 * S + 1), 0.0, w)) == pytest.approx((100 / 50) ** 2)
+    # tau(t) = a + b t over [0, T]: (1/T) int (a + b t)^2 / M^2 dt = (a^2 + a b T + b^2 T^2 / 3) / M^2
+    a, b, M = 30.0, -120.0, 50.0
+    t = np.linspace(0.0, T_COMPASS, 41)
+    exact = (a * a + a * b * T_COMPASS + b * b * T_COMPASS ** 2 / 3) / M ** 2
+    assert effort_of(t, (a + b * t)[:, None], mass_kg=M) == pytest.approx(exact, rel=1e-10)
+    # smoothness: nodes 0, 1, 0 (N*m/kg units of M) on one joint -> w * (1 + 1) / (1 * 2)
+    assert smoothness_of(np.array([[0.0], [M], [0.0]]), mass_kg=M, weight=0.1) == pytest.approx(0.1)
+
+
+def test_collocation_objective_gradient_matches_finite_differences():
+    """The hooked NLP's objective (effort over the mesh + node smoothness) and its gradient, at a random point."""
+    model = _compass()
+    truth = _symmetric_passive_step(model)
+    ref = reference_from_trajectory(model, t_s=truth.t_s, angles_rad=truth.angles_rad,
+                                    velocities_rps=truth.velocities_rps, moments_nm=truth.moments_nm)
+    opts = PredictOptions(speed_mps=1.0, n_intervals=10, n_nodes=6).fit_options()
+    hook = PredictionObjective(speed_mps=1.0, smoothness_weight=0.1, closure=step_closure(model), model=model)
+    tr = HermiteSimpson(model, ref, opts, phase_plan(model, ("single_support",)), (), objective=hook)
+    f = ca.Function("f", [tr.nlp["x"], tr.nlp["p"]], [tr.nlp["f"]])
+    grad = ca.Function("g", [tr.nlp["x"], tr.nlp["p"]], [ca.gradient(tr.nlp["f"], tr.nlp["x"])])
+    p = tr.parameters(model, ref, opts)
+    x = np.random.default_rng(1).normal(0.0, 0.3, tr.nlp["x"].numel())
+    g = np.asarray(grad(x, p)).ravel()
+    h = 1e-6
+    fd = np.array([(float(f(x + h * e, p)) - float(f(x - h * e, p))) / (2 * h) for e in np.eye(x.size)])
+    np.testing.assert_allclose(g, fd, rtol=1e-6, atol=1e-8)
+    assert np.count_nonzero(g) > 0
+    # The value is the effort of the mesh moments plus the smoothness of the nodes.
+    vals = tr.unpack(x)
+    nodes = tr._nodes(vals, model.total_mass_kg)
+    assert float(f(x, p)) > smoothness_of(nodes, mass_kg=model.total_mass_kg, weight=0.1) - 1e-12
+
+
+# --------------------------------------------------------------------------- a known optimum
+
+def test_compass_prediction_recovers_the_passive_symmetric_step():
+    """Zero moments are optimal (effort 0) when a passive step meets the closure: the prediction finds that step.
+
+    The start (the 'reference') is the truth perturbed: angles bent by up to 3 deg and a 20 N*m hip moment.
+    """
+    model = _compass()
+    truth = _symmetric_passive_step(model)
+    t = truth.t_s
+    bend = np.radians(3.0) * np.sin(np.pi * t / T_COMPASS)[:, None] * np.array([1.0, -1.0])
+    ref = reference_from_trajectory(model, t_s=t, angles_rad=truth.angles_rad + bend,
+                                    velocities_rps=truth.velocities_rps, moments_nm=np.full((t.size, 1), 20.0))
+    speed = com_speed_mps(model, t, truth.angles_rad)
+    closure = step_closure(model)
+    from dataclasses import replace
+    closure = replace(closure, start_com_vy_mps=float(com_velocity_mps(model, truth.angles_rad[0],
+                                                                         truth.velocities_rps[0])[1]))
+    res = predict(model, ref, options=PredictOptions(speed_mps=speed, start="winter", n_intervals=20, n_nodes=8),
+                  closure=closure)
+    assert res.fit.success
+    assert res.effort < 1e-8
+    assert np.max(np.abs(res.fit.moments.nodes_nm)) < 1e-2  # N*m
+    got = res.fit.simulation
+    np.testing.assert_allclose(got.angles_rad[0], truth.angles_rad[0], atol=1e-4)
+    np.testing.assert_allclose(got.velocities_rps[0], truth.velocities_rps[0], atol=1e-3)
+    # the symmetric answer: the end posture mirrors the start
+    np.testing.assert_allclose(got.angles_rad[-1], -got.angles_rad[0], atol=1e-4)
+    assert res.com_speed_mps == pytest.approx(speed, rel=1e-9)
+    assert res.resim_com_speed_mps == pytest.approx(speed, rel=1e-5)
+
+
+# --------------------------------------------------------------------------- the command and its outputs
+
+def test_predict_command_writes_fit_files_and_the_speed_holds(tmp_path, capsys):
+    out = tmp_path / "m3"
+    code, _, err = run(capsys, "predict", "--model", "3", "--speed", "0.9", "--out", str(out))
+    assert code == 0, err
+    for f in ("trajectory.csv", "reference.csv", "moments.csv", "initial_state.json", "fit.json", "predict.json"):
+        assert (out / f).is_file(), f
+    summary = json.loads((out / "predict.json").read_text())
+    assert summary["speed_mps"] == 0.9 and summary["success"]
+    assert summary["objective"]["total"] == pytest.approx(summary["objective"]["effort"]
+                                                          + summary["objective"]["smoothness"], rel=1e-9)
+    # The speed, measured independently on trajectory.csv (the re-simulation): centre of mass travel / duration.
+    from gaitladder.model.ladder import build_model
+    from gaitladder.storage.formats import read_trajectory_csv
+    model = build_model(3, mass_kg=80.0, height_m=1.8)
+    traj = read_trajectory_csv(out / "trajectory.csv")
+    ang = np.column_stack([np.radians(traj[f"{s}_deg"]) for s in model.segment_names])
+    assert com_speed_mps(model, np.asarray(traj.t_s), ang) == pytest.approx(0.9, rel=1e-3)
+    from gaitladder.storage.fit_dir import load_fit_dir
+    assert load_fit_dir(out).model.name == "model3"  # the fit-directory format
+    assert set(summary["vs_winter"]["grf_features"]) == set(FEATURES)
+
+
+def test_predict_refuses_bad_input_in_one_line(tmp_path, capsys):
+    from cli_helpers import one_line
+    code, out, err = run(capsys, "predict", "--model", "1", "--speed", "9", "--out", str(tmp_path / "x"))
+    one_line(code, out, err, "speed")
+    code, out, err = run(capsys, "predict", "--model", "1", "--speed", "1", "--without", "knees",
+                         "--out", str(tmp_path / "y"))
+    one_line(code, out, err, "knees")
+    assert not (tmp_path / "y").exists()
+
+
+def test_mechanisms_rows_are_full_minus_ablated():
+    def summary(mech, peak, trough, effort):
+        fe = {k: math.nan for k in FEATURES}
+        fe.update(first_peak_bw_pct=peak, trough_bw_pct=trough)
+        w = dict(fe, first_peak_bw_pct=110.0, trough_bw_pct=72.0)
+        return {"mechanism_removed": mech, "objective": {"effort": effort}, "success": True,
+                "vs_winter": {"grf_features": fe, "winter_grf_features": w}}
+    rows = mechanisms_rows({"full": summary(None, 120.0, 80.0, 0.1),
+                            "without_heel_rise": summary("heel_rise", 112.0, 85.0, 0.12)})
+    by = {r["row"]: r for r in rows}
+    assert by["winter"]["first_peak_bw_pct"] == 110.0
+    assert by["produced_by_heel_rise"]["first_peak_bw_pct"] == pytest.approx(8.0)
+    assert by["produced_by_heel_rise"]["trough_bw_pct"] == pytest.approx(-5.0)
+    assert by["produced_by_heel_rise"]["effort"] == pytest.approx(-0.02)
+    assert mechanisms_csv(rows).splitlines()[0].startswith("row,first_peak_bw_pct")
