@@ -1,0 +1,113 @@
+"""Model 6's half-stride tracking fit of Winter's stride: the constraints hold on the solution and the tracking figures."""
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+from scipy.interpolate import CubicSpline
+
+from gaitladder.dynamics.lagrange import derive
+from gaitladder.dynamics.swap import swap_moments, swap_state
+from gaitladder.fitting.stride import FRICTION_COEFFICIENT, StrideOptions, fit_stride
+from gaitladder.model import build_model
+from gaitladder.reference.gait_table import model_reference
+
+
+@pytest.fixture(scope="module")
+def winter_fit():
+    model = build_model(6, mass_kg=80.0, height_m=1.8)
+    reference = model_reference(model, timing="natural")
+    return model, reference, fit_stride(model, reference, options=StrideOptions())
+
+
+def _rms(a, b):
+    return float(np.sqrt(np.mean((np.asarray(a) - np.asarray(b)) ** 2)))
+
+
+def test_the_fit_converges_and_keeps_the_contact_force_bounds(winter_fit):
+    model, _, fit = winter_fit
+    assert fit.success, fit.message
+    bw = model.total_mass_kg * model.gravity_mps2
+    for foot, f in fit.foot_grf_n.items():
+        assert np.min(f[:, 1]) >= -1e-6 * bw
+        assert np.all(np.abs(f[:, 0]) <= FRICTION_COEFFICIENT * f[:, 1] + 1e-6 * bw)
+    assert 0.0 < fit.switch_times_s[0] < fit.switch_times_s[1] < fit.switch_times_s[2] < fit.t_s[-1]
+
+
+def test_the_fit_is_periodic_through_the_swap_and_its_pins_hold(winter_fit):
+    model, _, fit = winter_fit
+    eq_end, eq_start = derive(model, "heel_rise"), derive(model, "loading")
+    qs, qds = swap_state(eq_end, eq_start, fit.q[-1], fit.qd[-1])
+    np.testing.assert_allclose(qs[1:], fit.q[0, 1:], atol=1e-6)
+    np.testing.assert_allclose(qds, fit.qd[0], atol=1e-5)
+    np.testing.assert_allclose(swap_moments(model, fit.moments_nm[-1]), fit.moments_nm[0], atol=1e-4)
+    for k in np.flatnonzero(np.array(fit.phase) == "foot_flat"):  # both stance pins on the ground
+        pts = np.asarray(derive(model, "foot_flat").points_fn(fit.q[k]))
+        names = derive(model, "foot_flat").point_names
+        assert abs(pts[1, names.index("stance_foot.heel")]) < 1e-6
+        assert abs(pts[1, names.index("stance_foot.mtp")]) < 1e-6
+
+
+def test_tracking_of_winters_half_stride(winter_fit):
+    """Winter measured joint angles: each joint of both legs within 3 deg RMS; total vertical GRF within 10 % BW RMS,
+    each foot's within 15 % BW RMS (all at the collocation points)."""
+    model, reference, fit = winter_fit
+    bw = model.total_mass_kg * model.gravity_mps2
+    names = model.segment_names
+    err = fit.angles_rad - reference.at(fit.t_s)[0]
+    for sg in model.segments:
+        if sg.actuated:
+            joint = np.degrees(err[:, names.index(sg.name)] - err[:, names.index(sg.parent)])
+            assert np.sqrt(np.mean(joint ** 2)) <= 3.0, sg.joint
+    total = sum(f for f in fit.foot_grf_n.values()) / bw * 100.0
+    ref_total = CubicSpline(reference.t_s, reference.grf_bw_pct, axis=0)(fit.t_s)
+    assert _rms(total[:, 1], ref_total[:, 1]) <= 10.0
+    for foot, f in fit.foot_grf_n.items():
+        ref = CubicSpline(reference.t_s, reference.foot_grf_bw_pct[foot], axis=0)(fit.t_s)
+        assert _rms(f[:, 1] / bw * 100.0, ref[:, 1]) <= 15.0
+
+
+def test_the_stride_fit_directory_has_the_root_and_each_foot(winter_fit, tmp_path):
+    from gaitladder.fitting.stride import stride_tracking
+    from gaitladder.storage.formats import read_trajectory_csv, trajectory_columns
+    from gaitladder.storage.stride_dir import write_stride_fit_dir
+    model, reference, fit = winter_fit
+    tracking = stride_tracking(fit, reference)
+    out = write_stride_fit_dir(fit, reference, tracking, tmp_path / "fit6")
+    traj = read_trajectory_csv(out / "trajectory.csv")
+    assert tuple(traj.columns) + ("phase",) == trajectory_columns(model)
+    np.testing.assert_allclose(traj["grf_stance_foot_y_bw_pct"] + traj["grf_swing_foot_y_bw_pct"],
+                               traj["grf_y_bw_pct"], atol=1e-6)
+    heel = np.array(traj.phase) == "heel_rise"
+    np.testing.assert_allclose(traj["cop_stance_foot_x_m"][heel], traj["root_x_m"][heel], atol=1e-5)  # on the MTP
+    summary = json.loads((out / "stride_fit.json").read_text())
+    assert summary["success"] is True and len(summary["switch_times_s"]) == 3
+
+
+def test_fit_model6_refuses_single_support_options(capsys):
+    from gaitladder.cli.main import main
+    assert main(["fit", "--model", "6", "--phase", "foot_flat", "--out", "/tmp/never-written-h9"]) == 2
+    err = capsys.readouterr().err
+    assert "drop --phase" in err and "Traceback" not in err
+
+
+def test_stride_findings_and_figure6(winter_fit, tmp_path):
+    """The whole stride by the swap: Winter's own curves show the weight transfer and the two humps (the findings can
+    fail: a stride without a transfer, or with a flat total, is not reproduced), the fit's too; figure 6 is written."""
+    from gaitladder.products.stride import fit_stride_curves, reference_stride_curves, stride_findings
+    from gaitladder.products.stride_figure import figure6_stride
+    model, reference, fit = winter_fit
+    curves, winter = fit_stride_curves(fit, reference), reference_stride_curves(reference)
+    np.testing.assert_allclose(winter.foot_grf_bw_pct["other"][winter.pct <= 50.0][:, 1],
+                               reference.foot_grf_bw_pct["swing_foot"][:, 1])
+    found = stride_findings(curves, winter)
+    assert [f.reproduced for f in found] == [True, True]
+    assert [f.reproduced for f in stride_findings(winter, winter)] == [True, True]
+    flat = dataclasses.replace(winter, total_grf_bw_pct=np.full_like(winter.total_grf_bw_pct, 100.0),
+                               foot_grf_bw_pct={"reference": np.full_like(winter.total_grf_bw_pct, 50.0),
+                                                "other": np.full_like(winter.total_grf_bw_pct, 50.0)})
+    assert [f.reproduced for f in stride_findings(flat, winter)] == [False, False]
+    path = figure6_stride(curves, winter, tmp_path / "figure6_stride.png")
+    assert path.stat().st_size > 10_000
