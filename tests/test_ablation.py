@@ -108,3 +108,25 @@ def test_bad_ablations_are_refused():
         ablate(m1, "arms")
     with pytest.raises(ValueError, match="root"):
         weld(m1, "stance_leg")
+
+
+def test_model6_knees_ablation_keeps_a_valid_swap_and_agrees_with_the_derivation():
+    """On the half-stride swap model: the merged legs are swap partners, and the projection check holds with a free root."""
+    m6 = build_model(6, mass_kg=80.0, height_m=1.8)
+    ab = ablate(m6, "knees")
+    assert ab.model.swap_pairs == (("stance_foot", "swing_foot"), ("stance_shank", "swing_thigh"))
+    assert ModelDescription.from_dict(ab.model.to_dict()) == ab.model
+    full, small = derive(m6, "foot_flat"), derive(ab.model, "foot_flat")
+    G = np.zeros((full.n, small.n))
+    for i, s in enumerate(full.coordinates):
+        G[i, small.coordinates.index(ab.welded.get(s, s))] = 1.0
+    rng = np.random.default_rng(11)
+    q, qd, qdd = (rng.uniform(-0.4, 0.4, small.n) for _ in range(3))
+    tau_small = rng.normal(0.0, 30.0, len(ab.model.moment_joints))
+    tau_full = np.array([tau_small[ab.model.moment_joints.index(j)] if j in ab.model.moment_joints else 17.0
+                         for j in m6.moment_joints])
+    r_full = np.asarray(full.implicit(G @ q, G @ qd, G @ qdd, tau_full)).ravel()
+    r_small = np.asarray(small.implicit(q, qd, qdd, tau_small)).ravel()
+    np.testing.assert_allclose(G.T @ r_full, r_small, rtol=1e-10, atol=1e-9)
+    with pytest.raises(ValueError, match="swap"):
+        ablate(m6, "swing_ankle")

@@ -17,7 +17,7 @@ def _predict_arguments(p):
                                        f"{limits.WALKING_SPEED_MPS.text()}")
     p.add_argument("--stride-time", type=stride_seconds, metavar="S",
                    help="stride duration, s, 0.3-3 (default Winter's 1.1396 s); the single-support window of "
-                        "Models 1-5 is 40 %% of it")
+                        "Models 1-5 is 40 %% of it, the half stride of Model 6 50 %%")
     p.add_argument("--without", choices=MECHANISM_NAMES, metavar="MECHANISM",
                    help="predict the model without one mechanism: heel_rise (feet held flat), knees (locked "
                         "straight), swing_ankle (locked at neutral)")
@@ -42,7 +42,6 @@ def _predict_arguments(p):
 def run_predict(args, ui: Ui) -> int:
     from gaitladder.fitting.predict import PredictOptions
     from gaitladder.storage.atomic import check_output_dir
-    from gaitladder.storage.fit_dir import write_predict_dir
     from gaitladder.study.prediction import predict_mechanisms, run_prediction
 
     if args.mechanisms and args.without:
@@ -66,16 +65,21 @@ def run_predict(args, ui: Ui) -> int:
         if args.without:  # the mechanism does not apply to this model
             raise InputError(f"--without {args.without}: {exc}; choose another mechanism or model") from None
         raise
-    written = write_predict_dir(run.result.fit, out, predict_json=run.summary, extra=extra)
-    r, s = run.result, run.summary
-    for w in r.fit.warnings:
+    written = run.write(out, extra=extra)
+    s = run.summary
+    for w in getattr(run.result.fit, "warnings", ()):
         ui.warn(w)
     fe, wi = s["vs_winter"]["grf_features"], s["vs_winter"]["winter_grf_features"]
-    ui.note(f"{r.fit.status}: effort {r.effort:.4g} (+ smoothness {r.smoothness:.3g}), centre of mass speed "
-            f"{r.resim_com_speed_mps:.4g} m/s (asked {args.speed:g}), vertical GRF first peak "
-            f"{fe['first_peak_bw_pct']:.1f} / trough {fe['trough_bw_pct']:.1f} % BW (Winter "
-            f"{wi['first_peak_bw_pct']:.1f} / {wi['trough_bw_pct']:.1f}), {r.fit.wall_time_s:.1f} s; wrote {written}")
-    if r.fit.success:
+    ui.note(f"{s['solver_status']}: effort {s['objective']['effort']:.4g} (+ smoothness "
+            f"{s['objective']['smoothness']:.3g}), mean speed {s['com_speed_mps']:.4g} m/s (asked {args.speed:g}), "
+            f"vertical GRF first peak {_num(fe['first_peak_bw_pct'])} / trough {_num(fe['trough_bw_pct'])} % BW "
+            f"(Winter {_num(wi['first_peak_bw_pct'])} / {_num(wi['trough_bw_pct'])}), {s['wall_time_s']:.1f} s; "
+            f"wrote {written}")
+    if run.success:
         return EXIT_OK
-    ui.warn(f"the prediction did not converge ({r.fit.status}); wrote it to {written}")
+    ui.warn(f"the prediction did not converge ({s['solver_status']}); wrote it to {written}")
     return EXIT_NOT_CONVERGED
+
+
+def _num(v) -> str:
+    return "-" if v is None or v != v else f"{v:.1f}"

@@ -134,6 +134,8 @@ class StrideFit:
     message: str
     iterations: int
     solve_time_s: float
+    x: np.ndarray | None = None
+    """The NLP's solution vector (to start another solve from, or evaluate terms of the objective at)."""
 
     @property
     def angles_rad(self) -> np.ndarray:
@@ -405,12 +407,18 @@ def fit_stride(model, reference, *, options: StrideOptions) -> StrideFit:
     if not model.swap_pairs or reference.foot_grf_bw_pct is None:
         raise ValueError(f"fit_stride needs a half-stride swap model (Model 6) and its both-feet reference; "
                          f"{model.name} has no swap map")
-    nlp = _Stride(model, reference, options)
+    return solve_stride(_Stride(model, reference, options), options)
+
+
+def solve_stride(nlp: "_Stride", options: StrideOptions, x0=None) -> StrideFit:
+    """Solve a built half-stride NLP (the tracking one, or another objective on the same constraints) from
+    ``x0`` (default the NLP's own guess) and unpack it."""
+    model = nlp.model
     solver = ca.nlpsol("stride", "ipopt", nlp.nlp, {
         "ipopt.tol": options.tol, "ipopt.max_iter": options.max_iter, "ipopt.print_level": 0, "print_time": False,
         "ipopt.linear_solver": "mumps", "ipopt.mu_strategy": "adaptive", "ipopt.sb": "yes"})
     t0 = time.perf_counter()
-    sol = solver(x0=nlp.x0, lbx=nlp.lbx, ubx=nlp.ubx, lbg=nlp.lbg, ubg=nlp.ubg)
+    sol = solver(x0=nlp.x0 if x0 is None else x0, lbx=nlp.lbx, ubx=nlp.ubx, lbg=nlp.lbg, ubg=nlp.ubg)
     elapsed = time.perf_counter() - t0
     stats = solver.stats()
     x = sol["x"]
@@ -458,7 +466,7 @@ def fit_stride(model, reference, *, options: StrideOptions) -> StrideFit:
                      foot_cop_x_m=FrozenMap({f: np.concatenate(v) for f, v in cops.items()}),
                      switch_times_s=tuple(np.cumsum(durs)[:-1]), success=bool(stats["success"]),
                      message=str(stats["return_status"]), iterations=int(stats.get("iter_count", -1)),
-                     solve_time_s=elapsed)
+                     solve_time_s=elapsed, x=np.asarray(x, dtype=float).ravel())
 
 
-__all__ = ["StrideOptions", "StrideFit", "fit_stride", "stride_tracking", "FRICTION_COEFFICIENT", "DEFAULT_INTERVALS"]
+__all__ = ["StrideOptions", "StrideFit", "fit_stride", "solve_stride", "stride_tracking", "FRICTION_COEFFICIENT", "DEFAULT_INTERVALS"]

@@ -125,7 +125,19 @@ def weld(model: ModelDescription, child: str, *, name: str | None = None) -> Mod
     foot = model.foot_contact
     if foot is not None and foot.segment == child:
         foot = FootContact(segment=parent.name, heel_m=shift(foot.heel_m), mtp_m=shift(foot.mtp_m))
-    return replace(model, name=name or model.name, segments=tuple(segments), phases=tuple(phases), foot_contact=foot)
+    # A swap pair naming the child now names the parent, unless the parent is already paired (the other leg's
+    # mirror weld then pairs the merged segments; welding one knee at a time passes through this state).
+    pairs = tuple(getattr(model, "swap_pairs", ()))
+    swaps = [p for p in pairs if child not in p]
+    paired = {s for p in swaps for s in p}
+    for a, b in pairs:
+        if child in (a, b):
+            pair = (parent.name if a == child else a, parent.name if b == child else b)
+            if pair[0] != pair[1] and not paired.intersection(pair):
+                swaps.append(pair)
+    more = {"swap_pairs": tuple(swaps)} if getattr(model, "swap_pairs", ()) else {}
+    return replace(model, name=name or model.name, segments=tuple(segments), phases=tuple(phases), foot_contact=foot,
+                   **more)
 
 
 def hold_feet_flat(model: ModelDescription, *, name: str | None = None) -> ModelDescription:
@@ -161,6 +173,11 @@ def ablate(model: ModelDescription, mechanism: str) -> Ablation:
     if mechanism not in MECHANISMS:
         raise ValueError(f"unknown mechanism {mechanism!r}; choose one of {', '.join(MECHANISMS)}")
     name = f"{model.name}_without_{mechanism}"
+    if getattr(model, "swap_pairs", ()) and mechanism != "knees":
+        # Both legs of a swap model play both roles over the stride: locking one leg's ankle, or holding only
+        # the stance foot flat, breaks the left-right swap that closes the half stride.
+        raise ValueError(f"model {model.name} closes its half stride by a left-right swap; the {mechanism} "
+                         f"ablation of a swap model is not built (knees is)")
     welded = {}
     if mechanism == "heel_rise":
         out = hold_feet_flat(model, name=name)

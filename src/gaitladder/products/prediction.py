@@ -147,5 +147,65 @@ def mechanisms_markdown(rows: list[dict], *, preface: str = "") -> str:
     return "\n".join(lines) + "\n"
 
 
+
+
+# --------------------------------------------------------------------------- the half stride (swap models, Model 6)
+
+def stride_angle_rms_vs(fit, original_reference, *, ablation=None) -> dict:
+    """Joint (per original joint) and segment (per original segment) angle RMS (deg) of a half-stride solution.
+
+    ``fit`` a :class:`~gaitladder.fitting.stride.StrideFit`; an ablated one's angles are expanded onto the
+    original segments (its welded joints then read 0 and count against Winter's).
+    """
+    ang = fit.angles_rad if ablation is None else ablation.expand_angles(fit.angles_rad)
+    model = original_reference.model
+    names = model.segment_names
+    err = np.degrees(ang - original_reference.at(fit.t_s)[0])
+    joint = {sg.joint: float(np.sqrt(np.mean((err[:, names.index(sg.name)] - err[:, names.index(sg.parent)]) ** 2)))
+             for sg in model.segments if sg.actuated}
+    return {"joint_angle_rms_deg": joint,
+            "segment_angle_rms_deg": {s: float(np.sqrt(np.mean(err[:, i] ** 2))) for i, s in enumerate(names)}}
+
+
+def stride_features(fit) -> dict:
+    """GRF features (:data:`FEATURES`) of a half stride's total GRF (both feet), at its points."""
+    model = fit.model
+    bw = model.total_mass_kg * model.gravity_mps2
+    total = sum(np.asarray(v) for v in fit.foot_grf_n.values()) / bw * 100.0
+    return _features_dict(grf_features(fit.t_s, total))
+
+
+def predict_stride_summary(pred, *, reference, original_reference, ablation=None) -> dict:
+    """``predict.json`` of a half-stride prediction (:class:`~gaitladder.fitting.predict_stride.StridePrediction`).
+
+    As :func:`predict_summary` where it applies (``speed_mps``, ``com_speed_mps``, ``objective``,
+    ``vs_winter`` with ``grf_features`` and ``winter_grf_features`` of the total vertical GRF over the half
+    stride), plus ``step_m``, ``half_stride_s``, and under ``vs_winter`` the joint and segment angle RMS of
+    both legs and the stride fit's GRF RMS per foot and in total (% body weight).
+    """
+    from gaitladder.fitting.stride import stride_tracking
+    fit = pred.fit
+    tracking = stride_tracking(fit, reference)
+    return {
+        "model": fit.model.name, "mechanism_removed": None if ablation is None else ablation.mechanism,
+        "kind": "half-stride prediction (swap closure), nothing tracked",
+        "speed_mps": pred.speed_mps, "com_speed_mps": pred.com_speed_mps, "resim_com_speed_mps": None,
+        "step_m": pred.step_m, "half_stride_s": pred.half_stride_s, "stride_time_s": 2.0 * pred.half_stride_s,
+        "duration_s": pred.half_stride_s,
+        "objective": {"total": pred.objective, "effort": pred.effort, "smoothness": pred.smoothness},
+        "start": "fit" if pred.start is not None else "winter",
+        "start_fit": None if pred.start is None else {"success": pred.start.success,
+                                                      "message": pred.start.message},
+        "solver_status": fit.message, "success": fit.success, "iterations": fit.iterations,
+        "wall_time_s": pred.wall_time_s, "switch_times_s": list(fit.switch_times_s),
+        "vs_winter": {**stride_angle_rms_vs(fit, original_reference, ablation=ablation),
+                      "grf_y_rms_bw_pct": tracking["grf_y_rms_bw_pct"],
+                      "grf_x_rms_bw_pct": tracking["grf_x_rms_bw_pct"],
+                      "grf_features": stride_features(fit),
+                      "winter_grf_features": winter_features(original_reference)},
+    }
+
+
 __all__ = ["FEATURES", "angle_rms_vs", "mechanisms_csv", "mechanisms_markdown", "mechanisms_rows",
-           "predict_summary", "predicted_features", "winter_features"]
+           "predict_stride_summary", "predict_summary", "predicted_features", "stride_angle_rms_vs",
+           "stride_features", "winter_features"]

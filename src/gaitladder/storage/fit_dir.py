@@ -100,6 +100,16 @@ def write_predict_dir(result: FitResult, out_dir, *, predict_json: dict, extra: 
     return place_result(out_dir, files, complete=bool(result.success), summary="fit.json")
 
 
+def write_stride_predict_dir(fit, reference, out_dir, *, predict_json: dict, extra: dict | None = None) -> Path:
+    """Write a half-stride prediction: the stride fit's files (:mod:`gaitladder.storage.stride_dir`) plus
+    ``predict.json``, atomically (one that did not converge never replaces a good one)."""
+    from gaitladder.fitting.stride import stride_tracking
+    from gaitladder.storage.stride_dir import stride_fit_files
+    files = stride_fit_files(fit, reference, stride_tracking(fit, reference), extra=extra)
+    files["predict.json"] = json.dumps(_jsonable(predict_json), indent=2, allow_nan=False) + "\n"
+    return place_result(out_dir, files, complete=bool(fit.success), summary="stride_fit.json")
+
+
 @dataclass(frozen=True)
 class LoadedFit:
     """A fit directory read back: enough to re-simulate it.

@@ -27,16 +27,32 @@ class PredictionRun:
     ----------
     name : str
         ``"full"`` or ``"without_<mechanism>"``.
-    result : PredictResult
+    result : PredictResult or StridePrediction
+        A single-support prediction (Models 1-5) or a half-stride one (swap models: Model 6).
     ablation : Ablation or None
     summary : dict
-        :func:`gaitladder.products.prediction.predict_summary`.
+        ``predict.json``: :func:`gaitladder.products.prediction.predict_summary` (or ``predict_stride_summary``).
+    reference : ModelReference
+        The (ablated) model's reference: the window and the start.
     """
 
     name: str
-    result: PredictResult
+    result: object
     ablation: Ablation | None
     summary: dict
+    reference: object
+
+    @property
+    def success(self) -> bool:
+        return bool(self.summary["success"])
+
+    def write(self, out, *, extra: dict | None = None):
+        """Write the prediction directory (the fit's, or the stride fit's, files plus ``predict.json``)."""
+        from gaitladder.storage.fit_dir import write_predict_dir, write_stride_predict_dir
+        if hasattr(self.result, "step_m"):
+            return write_stride_predict_dir(self.result.fit, self.reference, out, predict_json=self.summary,
+                                            extra=extra)
+        return write_predict_dir(self.result.fit, out, predict_json=self.summary, extra=extra)
 
 
 def winter_table(stride_time_s: float | None):
@@ -57,10 +73,22 @@ def run_prediction(model: ModelDescription, *, options: PredictOptions, stride_t
     target = ab.model if ab is not None else model
     original_ref = model_reference(model, table=table, timing="natural")
     ref = original_ref if ab is None else model_reference(target, table=table, timing="natural")
+    name = "full" if ab is None else f"without_{mechanism}"
+    if getattr(model, "swap_pairs", ()):
+        from gaitladder.fitting.predict_stride import predict_stride
+        from gaitladder.fitting.stride import StrideOptions
+        from gaitladder.products.prediction import predict_stride_summary
+        say = progress or (lambda msg: None)
+        say(f"{target.name}: half-stride prediction ({ref.duration_s:g} s) at {options.speed_mps:g} m/s, start "
+            f"{options.start}")
+        pred = predict_stride(target, ref, speed_mps=options.speed_mps, smoothness_weight=options.smoothness_weight,
+                              start=options.start, options=StrideOptions(max_iter=options.max_iter))
+        say(f"{target.name}: {pred.fit.message}, effort {pred.effort:.4g}, {pred.wall_time_s:.1f} s")
+        summary = predict_stride_summary(pred, reference=ref, original_reference=original_ref, ablation=ab)
+        return PredictionRun(name=name, result=pred, ablation=ab, summary=summary, reference=ref)
     result = predict(target, ref, options=options, progress=progress)
     summary = predict_summary(result, original_reference=original_ref, stride_time_s=stride, ablation=ab)
-    return PredictionRun(name="full" if ab is None else f"without_{mechanism}", result=result, ablation=ab,
-                         summary=summary)
+    return PredictionRun(name=name, result=result, ablation=ab, summary=summary, reference=ref)
 
 
 def applicable_mechanisms(model: ModelDescription) -> tuple:
@@ -96,7 +124,6 @@ def predict_mechanisms(out, model: ModelDescription, *, options: PredictOptions,
     from gaitladder.products.prediction import mechanisms_csv, mechanisms_markdown, mechanisms_rows
     from gaitladder.storage.atomic import (discard, failed_path, holds_good_result, make_temp_dir,
                                            move_dir_into_place, usual_permissions)
-    from gaitladder.storage.fit_dir import write_predict_dir
 
     say = progress or (lambda msg: None)
     out = Path(out)
@@ -107,12 +134,12 @@ def predict_mechanisms(out, model: ModelDescription, *, options: PredictOptions,
         run = run_prediction(model, options=options, stride_time_s=stride_time_s, mechanism=mech, progress=say)
         runs[run.name] = run
     rows = mechanisms_rows({k: r.summary for k, r in runs.items()})
-    complete = all(r.result.fit.success for r in runs.values())
-    target = out if complete or not holds_good_result(out, summary="full/fit.json") else failed_path(out)
+    complete = all(r.success for r in runs.values())
+    target = out if complete or not holds_good_result(out, summary="full/predict.json") else failed_path(out)
     tmp = make_temp_dir(out.parent, name=out.name)
     try:
         for name, r in runs.items():
-            write_predict_dir(r.result.fit, tmp / name, predict_json=r.summary, extra=extra)
+            r.write(tmp / name, extra=extra)
         preface = (f"# What each mechanism produces when nothing is tracked: {model.name}, effort-minimising "
                    f"prediction at {options.speed_mps:g} m/s\n\nRows: Winter's features, each prediction, and "
                    f"produced_by_<mechanism> = full minus the prediction without it (GRF in % body weight).")

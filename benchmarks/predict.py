@@ -1,0 +1,63 @@
+"""Benchmark: one effort-minimising prediction (``gaitladder predict``), target <= 60 s.
+
+Figures printed (wall times):
+
+* the first prediction in the process (derivations and NLP construction included);
+* the median of ``--repeats`` more in the same process (the compiled NLPs are cached; the start fit and every
+  IPOPT solve, mesh refinements included, run again);
+* IPOPT's status, the objective and the re-simulation deviation of the last.
+
+Run: ``python benchmarks/predict.py [--model 5] [--speed 0.86] [--repeats 3] [--start fit]``.
+"""
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).parent))
+from _machine import machine_lines  # noqa: E402
+
+from gaitladder.fitting.predict import PredictOptions  # noqa: E402
+from gaitladder.model.ladder import PAPER_SUBJECT, build_model  # noqa: E402
+from gaitladder.study.prediction import run_prediction  # noqa: E402
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--model", type=int, default=5)
+    p.add_argument("--speed", type=float, default=0.86, help="m/s (default 0.86: Winter's kinematics on Model 5)")
+    p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--start", choices=("fit", "winter"), default="fit")
+    p.add_argument("--without", default=None)
+    args = p.parse_args(argv)
+    for line in machine_lines():
+        print(line)
+    model = build_model(args.model, **PAPER_SUBJECT)
+    opts = PredictOptions(speed_mps=args.speed, start=args.start)
+
+    def once():
+        t0 = time.perf_counter()
+        run = run_prediction(model, options=opts, mechanism=args.without)
+        return time.perf_counter() - t0, run
+
+    first, run = once()
+    times = []
+    for _ in range(args.repeats):
+        t, run = once()
+        times.append(t)
+    r = run.result
+    label = f"Model {args.model}" + (f" without {args.without}" if args.without else "")
+    print(f"{label} at {args.speed:g} m/s (start {args.start}): first prediction {first:.1f} s; "
+          f"median of {len(times)} more {statistics.median(times):.1f} s (min {min(times):.1f}, max {max(times):.1f})"
+          f"; target <= 60 s")
+    print(f"  last: {r.fit.status}, objective {r.objective:.5g} (effort {r.effort:.5g}), "
+          f"{r.fit.options.n_intervals} intervals, re-simulation deviation {r.fit.resim_max_deviation_deg:.3g} deg, "
+          f"centre of mass speed {r.resim_com_speed_mps:.4g} m/s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
