@@ -5,7 +5,9 @@ Figures printed (wall times):
 * the first prediction in the process (derivations and NLP construction included);
 * the median of ``--repeats`` more in the same process (the compiled NLPs are cached; the start fit and every
   IPOPT solve, mesh refinements included, run again);
-* IPOPT's status, the objective and the re-simulation deviation of the last.
+* IPOPT's status, the objective and the achieved mean speed of the last.
+
+Model 6 predicts the half stride (its tracking fit, the start, included in the time).
 
 Run: ``python benchmarks/predict.py [--model 5] [--speed 0.86] [--repeats 3] [--start fit]``.
 """
@@ -28,13 +30,17 @@ from gaitladder.study.prediction import run_prediction  # noqa: E402
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--model", type=int, default=5)
-    p.add_argument("--speed", type=float, default=0.86, help="m/s (default 0.86: Winter's kinematics on Model 5)")
+    p.add_argument("--speed", type=float, default=None,
+                   help="m/s (default 0.86, Winter's kinematics on Model 5's single support; Model 6: 1.325, "
+                        "Winter's walking speed)")
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--start", choices=("fit", "winter"), default="fit")
     p.add_argument("--without", default=None)
     args = p.parse_args(argv)
     for line in machine_lines():
         print(line)
+    if args.speed is None:
+        args.speed = 1.325 if args.model == 6 else 0.86
     model = build_model(args.model, **PAPER_SUBJECT)
     opts = PredictOptions(speed_mps=args.speed, start=args.start)
 
@@ -48,14 +54,13 @@ def main(argv=None) -> int:
     for _ in range(args.repeats):
         t, run = once()
         times.append(t)
-    r = run.result
+    s = run.summary
     label = f"Model {args.model}" + (f" without {args.without}" if args.without else "")
     print(f"{label} at {args.speed:g} m/s (start {args.start}): first prediction {first:.1f} s; "
           f"median of {len(times)} more {statistics.median(times):.1f} s (min {min(times):.1f}, max {max(times):.1f})"
           f"; target <= 60 s")
-    print(f"  last: {r.fit.status}, objective {r.objective:.5g} (effort {r.effort:.5g}), "
-          f"{r.fit.options.n_intervals} intervals, re-simulation deviation {r.fit.resim_max_deviation_deg:.3g} deg, "
-          f"centre of mass speed {r.resim_com_speed_mps:.4g} m/s")
+    print(f"  last: {s['solver_status']}, objective {s['objective']['total']:.5g} (effort "
+          f"{s['objective']['effort']:.5g}), mean speed {s['com_speed_mps']:.4g} m/s")
     return 0
 
 

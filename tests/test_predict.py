@@ -180,3 +180,32 @@ def test_mechanisms_rows_are_full_minus_ablated():
     assert by["produced_by_heel_rise"]["trough_bw_pct"] == pytest.approx(-5.0)
     assert by["produced_by_heel_rise"]["effort"] == pytest.approx(-0.02)
     assert mechanisms_csv(rows).splitlines()[0].startswith("row,first_peak_bw_pct")
+
+
+def test_model6_half_stride_prediction_holds_the_speed_with_the_feet_on_the_ground(tmp_path):
+    """A coarse half-stride prediction: the step, measured as the heel-to-heel distance of the two heel strikes
+    (the swap puts the swing heel where the next stance heel starts), is speed * T_half; outputs written."""
+    from gaitladder.fitting.predict_stride import predict_stride
+    from gaitladder.fitting.stride import StrideOptions
+    from gaitladder.model.ladder import build_model
+    from gaitladder.products.prediction import predict_stride_summary
+    from gaitladder.reference.gait_table import model_reference
+    from gaitladder.storage.fit_dir import write_stride_predict_dir
+    m6 = build_model(6, mass_kg=80.0, height_m=1.8)
+    ref = model_reference(m6, timing="natural")
+    opts = StrideOptions(intervals=FrozenMap({"loading": 2, "flat_double": 2, "foot_flat": 4, "heel_rise": 4}))
+    pred = predict_stride(m6, ref, speed_mps=1.2, start="winter", options=opts)
+    assert pred.fit.success
+    assert pred.com_speed_mps == pytest.approx(1.2, rel=1e-9)
+    fit = pred.fit
+    pts = world_points(m6, fit.angles_rad[[0, -1]], root_m=fit.q[[0, -1], :2])
+    heel_start, heel_end = pts["stance_foot.heel"][0], pts["swing_foot.heel"][1]
+    assert heel_start[1] == pytest.approx(0.0, abs=1e-6) and heel_end[1] == pytest.approx(0.0, abs=1e-6)
+    assert heel_end[0] - heel_start[0] == pytest.approx(1.2 * ref.duration_s, rel=1e-6)
+    assert pred.objective == pytest.approx(pred.effort + pred.smoothness, rel=1e-9)
+    summary = predict_stride_summary(pred, reference=ref, original_reference=ref)
+    out = write_stride_predict_dir(fit, ref, tmp_path / "m6", predict_json=summary)
+    saved = json.loads((out / "predict.json").read_text())
+    assert saved["com_speed_mps"] == pytest.approx(1.2) and set(saved["vs_winter"]["joint_angle_rms_deg"]) == set(
+        m6.moment_joints)
+    assert (out / "trajectory.csv").is_file() and (out / "stride_fit.json").is_file()

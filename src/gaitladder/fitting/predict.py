@@ -299,6 +299,10 @@ class PredictOptions:
         IPOPT tolerance.
     max_iter : int
     refine_mesh : bool
+        Double the mesh while the re-simulation deviates more than ``RESIM_TOLERANCE_DEG``, up to
+        ``max_intervals``; a deviation left above it is a warning of the result.
+    max_intervals : int
+        Finest mesh of the refinement (default 120: a Model 5 prediction at 240 intervals took over 6 min).
     """
 
     speed_mps: float
@@ -309,6 +313,7 @@ class PredictOptions:
     tol: float = 1e-8
     max_iter: int = 3000
     refine_mesh: bool = True
+    max_intervals: int = 120
 
     def __post_init__(self):
         if not (math.isfinite(self.speed_mps) and self.speed_mps > 0):
@@ -422,10 +427,11 @@ def predict(model: ModelDescription, reference: ModelReference, *, options: Pred
         result = finish(model, reference, opts, sol, 0.0, None)
         say(f"{model.name}: objective {out.cost:.5g} ({out.status}), {opts.n_intervals} intervals, re-simulation "
             f"deviation {result.resim_max_deviation_deg:.3g} deg")
+        limit = min(options.max_intervals, MAX_INTERVALS)
         if not (opts.refine_mesh and result.resim_max_deviation_deg > RESIM_TOLERANCE_DEG
-                and opts.n_intervals < MAX_INTERVALS):
+                and opts.n_intervals < limit):
             break
-        opts = replace(opts, n_intervals=min(2 * opts.n_intervals, MAX_INTERVALS))
+        opts = replace(opts, n_intervals=min(2 * opts.n_intervals, limit))
         guess = method.guess_of(tr, out.x)
     terms = ca.Function("terms", [tr.nlp["x"], tr.nlp["p"]], [tr.terms["effort"], tr.terms["smoothness"]])
     effort, smooth = (float(v) for v in terms(out.x, method._p))
