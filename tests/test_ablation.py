@@ -1,7 +1,6 @@
 """Ablations as description transforms: valid descriptions, the expected locks, and derived equations that agree with the transform."""
 from __future__ import annotations
 
-import casadi as ca
 import numpy as np
 import pytest
 

@@ -4,10 +4,10 @@ Nothing is tracked. With ``M`` the body mass (kg), ``m`` the number of
 actuated joints, ``T`` the window (s) and ``n_kj`` the moment nodes (N*m):
 
 * effort ``E = (1/T) int_0^T (1/m) sum_j (tau_j(t) / (M * 1 N*m/kg))^2 dt``
-  (dimensionless; squared moments are the classic torque-driven effort, e.g.
-  Ackermann & van den Bogert 2010 use squared activations, torque-driven
-  predictive walking squared moments), by the transcription's quadrature
-  (Simpson on the collocation mesh, as the tracking cost);
+  (dimensionless; squared joint moments, the usual effort of torque-driven
+  predictive walking), by the transcription's quadrature (Simpson on the
+  collocation mesh, as the tracking cost). Winter's moments score 0.20 on
+  Model 5's single support and 0.21 on Model 6's half stride;
 * smoothness ``S = w_s / (m (K - 1)) sum_j sum_k ((n_{k+1,j} - n_{k,j}) / (M * 1 N*m/kg))^2``,
   a small penalty on node-to-node jumps of the moment splines, which keeps the
   cheapest solution from buying effort with oscillating nodes between mesh
@@ -26,8 +26,8 @@ import numpy as np
 from gaitladder.fitting.cost import simpson_points
 
 SMOOTHNESS_WEIGHT = 0.1
-"""``w_s``: a node jump of 0.1 N*m/kg on every joint costs 1e-3, about 1 % of a walking step's effort (Model 5,
-Winter's moments: E ~ 0.1)."""
+"""``w_s``: a node jump of 0.1 N*m/kg between every pair of nodes of every joint costs 1e-3, half a percent of the
+effort of Winter's moments on Model 5 (0.20)."""
 
 
 def effort_point_function(model, opts=None) -> ca.Function:

@@ -12,7 +12,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Callable
 
-from gaitladder.fitting.predict import PredictOptions, PredictResult, predict
+from gaitladder.fitting.predict import PredictOptions, predict
 from gaitladder.model.ablation import MECHANISMS, Ablation, ablate
 from gaitladder.model.description import ModelDescription
 from gaitladder.products.prediction import predict_summary
