@@ -99,30 +99,37 @@ class StepClosure:
     start_com_vy_mps: float | None = None
 
 
-def step_closure(model: ModelDescription) -> StepClosure:
-    """The :class:`StepClosure` of a single-support model, from its segments and landmarks."""
+def step_closure(model: ModelDescription, *, welded=None) -> StepClosure:
+    """The :class:`StepClosure` of a single-support model, from its segments and landmarks.
+
+    ``welded``: an ablation's map of merged-away segment -> the segment it moves with (see :func:`joint_ranges`).
+    """
     phases = phase_sequence(model)
     first, last = set(model.free_segments(phases[0])), set(model.free_segments(phases[-1]))
     periodic = tuple(s for s in (TRUNK,) if s in first and s in last)
     swing = [s.name for s in model.segments if s.name.startswith("swing_") and "heel" in s.points_m]
-    return StepClosure(periodic=periodic, swing_foot=swing[-1] if swing else None, ranges=joint_ranges(model))
+    return StepClosure(periodic=periodic, swing_foot=swing[-1] if swing else None, ranges=joint_ranges(model, welded=welded))
 
 
-def joint_ranges(model: ModelDescription) -> tuple:
+def joint_ranges(model: ModelDescription, *, welded=None) -> tuple:
     """The :data:`JOINT_RANGES_DEG` rows that apply to ``model``'s segments (see :class:`StepClosure`).
 
     The anatomical angles come from :func:`gaitladder.conventions.joint_angles_from_segment_angles`: hip flexion
-    ``thigh - hat``, knee flexion ``thigh - shank``, ankle dorsiflexion ``foot - shank``.
+    ``thigh - hat``, knee flexion ``thigh - shank``, ankle dorsiflexion ``foot - shank``. With ``welded``
+    (an ablation's merged-away segment -> the segment it moves with) a range reads the segment that carries
+    a merged one (a locked knee: the ankle's range becomes ``foot - thigh``), and a joint welded straight
+    (both sides one segment) has none.
     """
     names = set(model.segment_names)
+    carried = dict(welded or {})
     rad = {k: (lo / 180.0 * math.pi, hi / 180.0 * math.pi) for k, (lo, hi) in JOINT_RANGES_DEG.items()}
     rows = []
     for side in ("stance", "swing"):
         thigh, shank, foot = f"{side}_thigh", f"{side}_shank", f"{side}_foot"
         probe = joint_angles_from_segment_angles(_Sym("hat"), _Sym(thigh), _Sym(shank), _Sym(foot))
         for label, expr in probe.items():
-            plus, minus = expr.plus, expr.minus
-            if plus in names and minus in names:
+            plus, minus = carried.get(expr.plus, expr.plus), carried.get(expr.minus, expr.minus)
+            if plus in names and minus in names and plus != minus:
                 rows.append((f"{side}_{label}", plus, minus) + rad[label])
     if TRUNK in names:
         rows.append(("trunk", TRUNK, None) + rad["trunk"])
@@ -385,7 +392,8 @@ def start_guess(model: ModelDescription, reference: ModelReference, options: Pre
 
 
 def predict(model: ModelDescription, reference: ModelReference, *, options: PredictOptions,
-            closure: StepClosure | None = None, progress: Callable[[str], None] | None = None) -> PredictResult:
+            closure: StepClosure | None = None, welded=None,
+            progress: Callable[[str], None] | None = None) -> PredictResult:
     """The effort-minimising gait of ``model`` at ``options.speed_mps`` over ``reference``'s window.
 
     Parameters
@@ -397,6 +405,8 @@ def predict(model: ModelDescription, reference: ModelReference, *, options: Pred
     options : PredictOptions
     closure : StepClosure, optional
         Default :func:`step_closure` of the model.
+    welded : mapping, optional
+        An ablation's welded segments (:attr:`gaitladder.model.ablation.Ablation.welded`), for the joint ranges.
     progress : callable, optional
         Receives one-line progress messages.
 
@@ -412,7 +422,7 @@ def predict(model: ModelDescription, reference: ModelReference, *, options: Pred
     plan = phase_plan(model, phase_sequence(model))
     guess = start_guess(model, reference, options, plan, say)
     if closure is None:
-        closure = replace(step_closure(model), start_com_vy_mps=com_velocity_mps(
+        closure = replace(step_closure(model, welded=welded), start_com_vy_mps=com_velocity_mps(
             model, reference.angles_rad[0], reference.velocities_rps[0])[1])
     hook = PredictionObjective(speed_mps=options.speed_mps, smoothness_weight=options.smoothness_weight,
                                closure=closure, model=model)

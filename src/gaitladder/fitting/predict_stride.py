@@ -32,8 +32,9 @@ from gaitladder.fitting.stride import StrideFit, StrideOptions, _Stride, fit_str
 class _PredictStride(_Stride):
     """The stride NLP with the prediction's objective and constraints (module docstring)."""
 
-    def __init__(self, model, reference, opts, *, speed_mps: float, smoothness_weight: float):
+    def __init__(self, model, reference, opts, *, speed_mps: float, smoothness_weight: float, welded=None):
         self.speed_mps, self.smoothness_weight = float(speed_mps), float(smoothness_weight)
+        self.welded = welded
         super().__init__(model, reference, opts)
 
     def _build(self):
@@ -50,7 +51,7 @@ class _PredictStride(_Stride):
             integrand = ca.sum1((TAU / scale) ** 2) / m
             effort = effort + ca.mtimes(integrand, ca.DM(w)) * (duration / N) / T
             diffs.append((TAU[:, 1:] - TAU[:, :-1]) / scale)
-            for _, plus, minus, lo, hi in joint_ranges(model):
+            for _, plus, minus, lo, hi in joint_ranges(model, welded=self.welded):
                 angle = Q[2 + names.index(plus), :] - (Q[2 + names.index(minus), :] if minus is not None else 0.0)
                 g.append(ca.vec(angle))
                 lb.append(np.full(P, lo))
@@ -104,18 +105,20 @@ class StridePrediction:
 
 
 def predict_stride(model, reference, *, speed_mps: float, smoothness_weight: float = SMOOTHNESS_WEIGHT,
-                   start: str = "fit", options: StrideOptions | None = None) -> StridePrediction:
+                   start: str = "fit", options: StrideOptions | None = None, welded=None) -> StridePrediction:
     """The effort-minimising half stride of ``model`` at ``speed_mps`` over ``reference``'s half stride.
 
     ``start="fit"``: from the tracking fit of ``reference`` (:func:`gaitladder.fitting.stride.fit_stride`);
-    ``"winter"``: from the reference's own kinematics (the stride NLP's guess).
+    ``"winter"``: from the reference's own kinematics (the stride NLP's guess). ``welded``: an ablation's
+    welded segments, for the joint ranges (:func:`gaitladder.fitting.predict.joint_ranges`).
     """
     if not (math.isfinite(speed_mps) and speed_mps > 0):
         raise ValueError(f"speed_mps must be a positive speed, got {speed_mps!r}")
     opts = options or StrideOptions()
     t0 = time.perf_counter()
     tracked = fit_stride(model, reference, options=opts) if start == "fit" else None
-    nlp = _PredictStride(model, reference, opts, speed_mps=speed_mps, smoothness_weight=smoothness_weight)
+    nlp = _PredictStride(model, reference, opts, speed_mps=speed_mps, smoothness_weight=smoothness_weight,
+                         welded=welded)
     sol = solve_stride(nlp, opts, x0=None if tracked is None else tracked.x)
     terms = ca.Function("terms", [nlp.nlp["x"]], [nlp.terms["effort"], nlp.terms["smoothness"], nlp.nlp["f"]])
     effort, smooth, total = (float(v) for v in terms(sol.x))

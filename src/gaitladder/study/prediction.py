@@ -82,11 +82,12 @@ def run_prediction(model: ModelDescription, *, options: PredictOptions, stride_t
         say(f"{target.name}: half-stride prediction ({ref.duration_s:g} s) at {options.speed_mps:g} m/s, start "
             f"{options.start}")
         pred = predict_stride(target, ref, speed_mps=options.speed_mps, smoothness_weight=options.smoothness_weight,
-                              start=options.start, options=StrideOptions(max_iter=options.max_iter))
+                              start=options.start, options=StrideOptions(max_iter=options.max_iter),
+                              welded=None if ab is None else ab.welded)
         say(f"{target.name}: {pred.fit.message}, effort {pred.effort:.4g}, {pred.wall_time_s:.1f} s")
         summary = predict_stride_summary(pred, reference=ref, original_reference=original_ref, ablation=ab)
         return PredictionRun(name=name, result=pred, ablation=ab, summary=summary, reference=ref)
-    result = predict(target, ref, options=options, progress=progress)
+    result = predict(target, ref, options=options, welded=None if ab is None else ab.welded, progress=progress)
     summary = predict_summary(result, original_reference=original_ref, stride_time_s=stride, ablation=ab)
     return PredictionRun(name=name, result=result, ablation=ab, summary=summary, reference=ref)
 
