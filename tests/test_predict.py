@@ -209,3 +209,15 @@ def test_model6_half_stride_prediction_holds_the_speed_with_the_feet_on_the_grou
     assert saved["com_speed_mps"] == pytest.approx(1.2) and set(saved["vs_winter"]["joint_angle_rms_deg"]) == set(
         m6.moment_joints)
     assert (out / "trajectory.csv").is_file() and (out / "stride_fit.json").is_file()
+
+
+def test_joint_ranges_of_a_locked_knee_model_read_the_carrying_segments():
+    from gaitladder.fitting.predict import joint_ranges
+    from gaitladder.model.ablation import ablate
+    from gaitladder.model.ladder import build_model
+    ab = ablate(build_model(5, mass_kg=80.0, height_m=1.8), "knees")
+    rows = {r[0]: r[1:3] for r in joint_ranges(ab.model, welded=ab.welded)}
+    assert rows["stance_hip_flexion"] == ("stance_shank", "hat")  # the shank carries the welded thigh
+    assert rows["swing_ankle_dorsiflexion"] == ("swing_foot", "swing_thigh")
+    assert not any("knee" in k for k in rows)
+    assert "swing_ankle_dorsiflexion" not in {r[0] for r in joint_ranges(ab.model)}  # what the map adds
