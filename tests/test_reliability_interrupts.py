@@ -58,6 +58,15 @@ RUNNER = textwrap.dedent('''
             announce()
             time.sleep(60)
         r._write_outputs = slow
+    elif patch == "figure3":  # reproduce: Figure 3 being drawn (in the forked worker) into the temporary directory
+        import gaitladder.products.figures as f
+        real = f.figure3_angles
+        def slow(*a, **k):
+            out = real(*a, **k)
+            announce()
+            time.sleep(60)
+            return out
+        f.figure3_angles = slow
     elif patch == "fitdir":  # fit: the fit directory's files half written into their temporary directory
         import gaitladder.storage.atomic as a
         real = a._write_file
@@ -189,6 +198,41 @@ def test_reproduce_stopped_while_writing_tables_leaves_no_temporary(tmp_path, si
     proc = _start(tmp_path, "tables", "reproduce", "--models", "1", "--starts", "1", "--out", out)
     code, err, latency = _signal_at_marker(proc, sig)
     _assert_stopped(code, err, latency, sig)
+    assert _tree(out) == before
+    assert sorted(os.listdir(tmp_path)) == ["repro"]
+
+
+def _processes_running(script: Path) -> list[int]:
+    """Pids of live processes whose command line holds ``script`` (a runner and its forked workers)."""
+    pids = []
+    for d in Path("/proc").iterdir():
+        try:
+            if d.name.isdigit() and str(script).encode() in (d / "cmdline").read_bytes():
+                if (d / "stat").read_text().split(") ")[-1][0] != "Z":
+                    pids.append(int(d.name))
+        except OSError:
+            pass
+    return pids
+
+
+@pytest.mark.skipif(not (hasattr(os, "fork") and Path("/proc").is_dir() and len(os.sched_getaffinity(0)) >= 2),
+                    reason="forked workers (Linux, two CPUs)")
+@pytest.mark.parametrize("patch,sig", [("ipopt", signal.SIGINT), ("ipopt", signal.SIGTERM),
+                                       ("figure3", signal.SIGTERM)])
+def test_reproduce_stopped_with_a_forked_worker_kills_it(tmp_path, patch, sig):
+    """Two models: the last is fitted, and Figure 3 drawn, in a forked worker; a signal ends both processes."""
+    out = tmp_path / "repro"
+    out.mkdir()
+    (out / "table1.md").write_text("previous\n")
+    before = _tree(out)
+    proc = _start(tmp_path, patch, "reproduce", "--models", "2,3", "--starts", "1", "--out", out)
+    runner = tmp_path.parent / f"runner_{tmp_path.name}.py"
+    code, err, latency = _signal_at_marker(proc, sig, after_s=0.5)
+    _assert_stopped(code, err, latency, sig)
+    deadline = time.monotonic() + 3.0
+    while _processes_running(runner) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert _processes_running(runner) == []
     assert _tree(out) == before
     assert sorted(os.listdir(tmp_path)) == ["repro"]
 

@@ -9,7 +9,7 @@ from gaitladder.storage import limits
 
 
 def _animate_arguments(p):
-    from gaitladder.products.animation import DEFAULT_FPS, DEFAULT_SLOWDOWN
+    from gaitladder.storage.limits import DEFAULT_FPS, DEFAULT_SLOWDOWN
     p.add_argument("--fit", required=True, metavar="DIR", help="fit directory written by 'gaitladder fit'")
     p.add_argument("--fps", type=bounded(limits.FRAME_RATE_FPS, option="--fps"), default=DEFAULT_FPS, metavar="F",
                    help=f"frames per second of simulated time, {limits.FRAME_RATE_FPS.low:g}-"

@@ -12,7 +12,8 @@ itself with :func:`gaitladder.cli.registry.subcommand` (re-exported here, so
 paths are the user's fault; any other exception is reported as a bug.
 
 Interrupts: while a command runs, SIGINT and SIGTERM remove every live
-temporary file and directory (:mod:`gaitladder.storage.atomic`), print one
+temporary file and directory (:mod:`gaitladder.storage.atomic`) after killing
+any forked worker (:mod:`gaitladder.study.workers`), print one
 line and end the process at once with ``os._exit`` -- also inside IPOPT
 (CasADi checks Python signals during long computations, and once turned
 Ctrl-C into a failed fit that replaced a good one) and inside C code that
@@ -109,6 +110,12 @@ def _stop(signum: int) -> None:
     for hook in list(_INTERRUPT_HOOKS):
         try:
             hook()
+        except Exception:  # noqa: BLE001 -- stopping must not fail
+            pass
+    workers = sys.modules.get("gaitladder.study.workers")
+    if workers is not None:  # forked workers first, so none writes into a temporary being removed
+        try:
+            workers.kill_live_workers()
         except Exception:  # noqa: BLE001 -- stopping must not fail
             pass
     atomic.remove_live_temporaries()

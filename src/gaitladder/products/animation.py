@@ -19,13 +19,10 @@ from matplotlib.figure import Figure
 
 from gaitladder.errors import InputError
 from gaitladder.storage.atomic import atomic_path
+from gaitladder.storage.limits import DEFAULT_FPS, DEFAULT_SLOWDOWN  # noqa: F401  (public here too)
 from gaitladder.products.figures import model_colour, model_label
 
 GHOST_COLOUR = "0.55"
-DEFAULT_FPS = 100.0
-"""Frames per second of simulated time (0.36 s of single support: 37 frames)."""
-DEFAULT_SLOWDOWN = 4.0
-"""Playback this many times slower than real time: 100 / 4 = 25 frames/s of playback."""
 DEFAULT_WIDTH_PX = 900
 """Width of the animation, pixels."""
 

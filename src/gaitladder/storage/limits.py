@@ -88,6 +88,11 @@ MOMENT_WEIGHT = Range("moment weight", "", 0.0, 1e6, "--moment-weight 1")
 DIGITS = Range("--digits", "", 1, 17, "--digits 6", integer=True)
 FRAME_RATE_FPS = Range("frame rate", "frames per second of simulated time", 1.0, 1000.0, "--fps 100")
 SLOWDOWN = Range("slowdown", "", 0.1, 100.0, "--slowdown 4")
+DEFAULT_FPS = 100.0
+"""Default frames per second of simulated time (0.36 s of single support: 37 frames); here, not in
+:mod:`gaitladder.products.animation`, so the command line's parser does not import matplotlib (~0.5 s)."""
+DEFAULT_SLOWDOWN = 4.0
+"""Default playback this many times slower than real time: 100 / 4 = 25 frames/s of playback."""
 PLAYBACK_FPS = Range("playback rate", "frames per second", 1.0, 100.0, "--fps 100 --slowdown 4 (25 frames/s)")
 """fps / slowdown: GIF frame delays are whole hundredths of a second, so 100 frames/s at most."""
 ANIMATION_FRAMES = Range("frame count", "frames", 1, 3000, "--fps 100 for 0.36 s (37 frames)", integer=True)

@@ -9,7 +9,9 @@ in ``<out>.failed-YYYYmmdd-HHMMSS/``.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from functools import partial
 import json
+import os
 from pathlib import Path
 import time
 from typing import Callable
@@ -23,6 +25,7 @@ from gaitladder.storage.versions import versions
 from gaitladder.model.description import MODEL_NUMBERS, PAPER_SUBJECT, build_model
 from gaitladder.reference.gait_table import GaitTable, model_reference
 from gaitladder.storage.fit_dir import write_fit_dir
+from gaitladder.study.workers import parallel_available, run_both
 from gaitladder.products.tables import (findings, findings_markdown, grf_features, mechanisms_csv, table1_csv, table1_markdown,
                      table1_rows)
 
@@ -59,7 +62,7 @@ class ReproduceResult:
 def reproduce(out_dir, *, seed: int = 0, starts: int = 16, timing: str = "paper", method: str = "collocation",
               models=MODEL_NUMBERS, table: GaitTable | None = None, mass_kg: float | None = None,
               height_m: float | None = None, progress: Callable[[str], None] | None = None,
-              max_iter: int | None = None) -> ReproduceResult:
+              max_iter: int | None = None, workers: int | None = None) -> ReproduceResult:
     """Fit each model and write the reproduction into ``out_dir`` (see :data:`OUTPUT_FILES` and ``model<N>/``).
 
     Parameters
@@ -77,6 +80,11 @@ def reproduce(out_dir, *, seed: int = 0, starts: int = 16, timing: str = "paper"
         Receives one-line progress messages.
     max_iter : int, optional
         IPOPT iteration limit of each local solve (default: :class:`FitOptions`').
+    workers : {None, 1, 2}, optional
+        Processes: 2 fits the last model (the largest) and draws Figure 3 in a forked worker
+        (:mod:`gaitladder.study.workers`) while this process does the rest; 1 runs everything here. None
+        (default): 2 when :func:`gaitladder.study.workers.parallel_available`, else 1. The results are
+        bit-identical either way.
     """
     say = progress or (lambda msg: None)
     out = Path(out_dir)
@@ -87,19 +95,31 @@ def reproduce(out_dir, *, seed: int = 0, starts: int = 16, timing: str = "paper"
     mass = PAPER_SUBJECT["mass_kg"] if mass_kg is None else mass_kg
     height = PAPER_SUBJECT["height_m"] if height_m is None else height_m
     t0 = time.perf_counter()
-    fits, times = {}, {}
-    m1_free = None
-    for n in models:
-        model = build_model(n, mass_kg=mass, height_m=height)
-        ref = model_reference(model, table=table, timing=timing)
-        opts = FitOptions(method=method, seed=seed, starts=starts,
-                          **({} if max_iter is None else {"max_iter": max_iter}))
-        say(f"fitting model {n} ({method}, {starts} start{'s' if starts > 1 else ''}, seed {seed})")
-        fits[n] = fit(model, ref, options=opts, progress=say)
-        times[n] = fits[n].wall_time_s
-        if n == 1:
-            # Finding 1 is about the moment the kinematics need, so it is judged on a fit without the pull.
-            m1_free = fit(model, ref, options=replace(opts, moment_weight=0.0, starts=1))
+    models = tuple(models)
+    fit_group = partial(_fit_group, mass_kg=mass, height_m=height, table=table, timing=timing, method=method,
+                        seed=seed, starts=starts, max_iter=max_iter)
+    if workers not in (None, 1, 2):
+        raise UserError(f"workers must be 1 or 2 (or None: 2 when the machine allows), got {workers!r}")
+    parallel = len(models) > 1 and (parallel_available() if workers is None else workers == 2 and hasattr(os, "fork"))
+    # Two processes on two CPUs: the largest model (Model 5's fit takes about as long as Models 1-4's) in a
+    # forked worker, the others here. The worker's progress lines are said after this process's, so the
+    # output is the serial run's, line for line.
+    own, heavy = (models[:-1], models[-1:]) if parallel else (models, ())
+
+    def here():
+        done = fit_group(own, say=say)
+        if parallel:  # the figures' imports (matplotlib, ~0.5 s) while the worker still fits
+            import gaitladder.products.figures  # noqa: F401
+        return done
+
+    (far, far_free, far_said), (near, near_free, _) = run_both(lambda: fit_group(heavy, say=None), here,
+                                                               parallel=parallel)
+    for line in far_said:
+        say(line)
+    found_fits = {**near, **far}
+    fits = {n: found_fits[n] for n in models}
+    times = {n: r.wall_time_s for n, r in fits.items()}
+    m1_free = near_free if near_free is not None else far_free
     complete = all(r.success for r in fits.values()) and (m1_free is None or bool(m1_free.success))
     target = out if complete or not holds_good_result(out, summary="reproduce.json") else failed_path(out)
     say("writing tables, figures and findings")
@@ -109,7 +129,7 @@ def reproduce(out_dir, *, seed: int = 0, starts: int = 16, timing: str = "paper"
         found = findings(fits, m1_free_hip=m1_free)
         _write_outputs(tmp, fits, rows, found, m1_free, timing=timing, seed=seed, starts=starts, method=method,
                        source=(table.source if table else "winter1991"), times=times,
-                       wall=time.perf_counter() - t0, complete=complete)
+                       wall=time.perf_counter() - t0, complete=complete, parallel=parallel)
         _permissions(tmp)
         move_dir_into_place(tmp, target)
     finally:
@@ -117,6 +137,27 @@ def reproduce(out_dir, *, seed: int = 0, starts: int = 16, timing: str = "paper"
     wall = time.perf_counter() - t0
     say(f"done in {wall:.1f} s: {target}")
     return ReproduceResult(out_dir=target, complete=complete, fits=fits, table1=rows, findings=found, wall_time_s=wall)
+
+
+def _fit_group(numbers, *, mass_kg, height_m, table, timing, method, seed, starts, max_iter, say):
+    """Fit the models ``numbers`` (and Model 1 a second time without the moment pull) -> (fits, m1_free, said).
+
+    ``say`` None collects the progress lines in ``said`` (a worker's, said later by the parent).
+    """
+    said = []
+    say = say or said.append
+    fits, m1_free = {}, None
+    for n in numbers:
+        model = build_model(n, mass_kg=mass_kg, height_m=height_m)
+        ref = model_reference(model, table=table, timing=timing)
+        opts = FitOptions(method=method, seed=seed, starts=starts,
+                          **({} if max_iter is None else {"max_iter": max_iter}))
+        say(f"fitting model {n} ({method}, {starts} start{'s' if starts > 1 else ''}, seed {seed})")
+        fits[n] = fit(model, ref, options=opts, progress=say)
+        if n == 1:
+            # Finding 1 is about the moment the kinematics need, so it is judged on a fit without the pull.
+            m1_free = fit(model, ref, options=replace(opts, moment_weight=0.0, starts=1))
+    return fits, m1_free, said
 
 
 def _permissions(tmp: Path) -> None:
@@ -127,8 +168,8 @@ def _permissions(tmp: Path) -> None:
 
 
 def _write_outputs(tmp: Path, fits, rows, found, m1_free, *, timing, seed, starts, method, source, times, wall,
-                   complete):
-    from gaitladder.products.figures import write_figures
+                   complete, parallel=False):
+    from gaitladder.products.figures import FIGURE_FILES, figure3_angles, figure4_moments, figure5_grf
     ref_any = next(iter(fits.values())).reference
     note = (f"Timing: {timing} ({ref_any.duration_s:g} s of single support, {ref_any.percent_start:g}-"
             f"{ref_any.percent_end:g} % of the stride); reference {source}; method {method}, {starts} starts, "
@@ -140,9 +181,19 @@ def _write_outputs(tmp: Path, fits, rows, found, m1_free, *, timing, seed, start
     preface = note + (" Model 1's finding is judged against a second Model 1 fit without the pull towards "
                       "Winter's moments, so the regulariser cannot decide it.")
     (tmp / "findings.md").write_text(findings_markdown(found, preface=preface))
-    write_figures({n: (r.simulation, r.reference) for n, r in fits.items()}, tmp)
-    for n, r in fits.items():
-        write_fit_dir(r, tmp / f"model{n}")
+    pairs = {n: (r.simulation, r.reference) for n, r in fits.items()}
+    parallel = parallel and len(fits) > 1
+
+    def the_rest():
+        if not parallel:
+            figure3_angles(pairs, tmp / FIGURE_FILES["figure3"])
+        figure4_moments(pairs, tmp / FIGURE_FILES["figure4"])
+        figure5_grf(pairs, tmp / FIGURE_FILES["figure5"])
+        for n, r in fits.items():
+            write_fit_dir(r, tmp / f"model{n}")
+
+    # Figure 3 (about half the drawing time) in a forked worker while this process draws the others.
+    run_both(lambda: figure3_angles(pairs, tmp / FIGURE_FILES["figure3"]), the_rest, parallel=parallel)
     summary = {
         "timing": timing, "reference_source": source, "method": method, "seed": seed, "starts": starts,
         "models": sorted(fits), "fit_wall_time_s": times, "total_wall_time_s": wall,
