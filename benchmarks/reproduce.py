@@ -1,13 +1,17 @@
-"""Wall time of `gaitladder reproduce` (the main job) and of each model's fit.
+"""Wall time of `gaitladder reproduce` (the main job), two processes (the default) against one, and of each model's fit.
 
-Usage: python benchmarks/reproduce.py [--runs 3] [--starts 4]
+Usage: python benchmarks/reproduce.py [--runs 5] [--starts 16] [--serial/--no-serial]
 
 Each run is a fresh process of the command line, as a user would run it (the
-derivation cache in ~/.cache/gaitladder is warm after the first run; the first
-run's time is printed separately). Prints the median over the runs.
+derivation cache in ~/.cache/gaitladder is warm after a first, untimed run).
+The default runs fit the last model and draw Figure 3 in a forked worker
+(:mod:`gaitladder.study.workers`); the serial runs (``GAITLADDER_WORKERS=1``)
+alternate with them, so the ratio is measured under the same load. Prints the
+medians over the runs; target <= 6 s.
 """
 import argparse
 import json
+import os
 import statistics
 import subprocess
 import sys
@@ -19,30 +23,48 @@ sys.path.insert(0, str(Path(__file__).parent))
 from _machine import machine_lines  # noqa: E402
 
 
+def one_run(tmp, starts, *, serial: bool):
+    cmd = [sys.executable, "-m", "gaitladder.cli.main", "--quiet", "reproduce", "--out", f"{tmp}/results"]
+    if starts:
+        cmd += ["--starts", str(starts)]
+    env = {**os.environ, **({"GAITLADDER_WORKERS": "1"} if serial else {})}
+    t0 = time.perf_counter()
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+    wall = time.perf_counter() - t0
+    summary = json.loads(Path(f"{tmp}/results/reproduce.json").read_text())
+    return wall, summary
+
+
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--runs", type=int, default=3)
+    ap.add_argument("--runs", type=int, default=5)
     ap.add_argument("--starts", type=int, default=None, help="default: the command's own default")
+    ap.add_argument("--serial", action=argparse.BooleanOptionalAction, default=True,
+                    help="also time one-process runs, alternating with the default ones (default: yes)")
     args = ap.parse_args()
     for line in machine_lines():
         print(line)
-    walls, fits = [], []
+    with tempfile.TemporaryDirectory() as tmp:
+        one_run(tmp, args.starts, serial=False)  # warms the disk caches; not counted
+    walls, serial_walls, fits = [], [], []
     for i in range(args.runs):
-        with tempfile.TemporaryDirectory() as tmp:
-            cmd = [sys.executable, "-m", "gaitladder.cli.main", "--quiet", "reproduce", "--out", f"{tmp}/results"]
-            if args.starts:
-                cmd += ["--starts", str(args.starts)]
-            t0 = time.perf_counter()
-            subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
-            walls.append(time.perf_counter() - t0)
-            summary = json.loads(Path(f"{tmp}/results/reproduce.json").read_text())
-            fits.append(summary["fit_wall_time_s"])
-            print(f"run {i + 1}: {walls[-1]:.1f} s (starts {summary['starts']}); per model: "
-                  + ", ".join(f"M{k} {v:.1f} s" for k, v in summary["fit_wall_time_s"].items()))
-    print(f"median reproduce wall time over {args.runs} runs: {statistics.median(walls):.1f} s "
-          f"(min {min(walls):.1f}, max {max(walls):.1f}); target <= 30 s")
+        for serial in ((False, True) if args.serial else (False,)):
+            with tempfile.TemporaryDirectory() as tmp:
+                wall, summary = one_run(tmp, args.starts, serial=serial)
+            (serial_walls if serial else walls).append(wall)
+            if not serial:
+                fits.append(summary["fit_wall_time_s"])
+            print(f"run {i + 1} {'one process ' if serial else 'two processes'}: {wall:.2f} s "
+                  f"(starts {summary['starts']}); per model: "
+                  + ", ".join(f"M{k} {v:.2f} s" for k, v in summary["fit_wall_time_s"].items()))
+    print(f"median reproduce wall time over {args.runs} runs: {statistics.median(walls):.2f} s "
+          f"(min {min(walls):.2f}, max {max(walls):.2f}); target <= 6 s")
+    if serial_walls:
+        ratios = [s / p for s, p in zip(serial_walls, walls)]
+        print(f"one process: median {statistics.median(serial_walls):.2f} s; one process / two processes, "
+              f"same run pair: median {statistics.median(ratios):.2f}x")
     for k in fits[0]:
-        print(f"  model {k} fit: median {statistics.median(f[k] for f in fits):.2f} s")
+        print(f"  model {k} fit (two processes): median {statistics.median(f[k] for f in fits):.2f} s")
 
 
 if __name__ == "__main__":

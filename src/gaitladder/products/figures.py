@@ -119,8 +119,15 @@ def _reference_line(ax, t, mean, sd=None, *, label="Winter mean", ls="-"):
                             where=known, color=SD_COLOUR, lw=0, zorder=1, label="Winter ±1 SD")
 
 
+TITLE_PAD_PT = 24.0
+"""Title offset above the axes (points): clears the "% of stride" axis on top (ticks 3.5 + 1, 7 pt labels,
+2 + 7 pt label). Placing the title ourselves spares matplotlib measuring that axis for every title at every
+layout pass (a quarter of Figure 3's drawing time) and puts it where its automatic placement does, to a pixel
+or two."""
+
+
 def _finish_axes(ax, *, title, ylabel, reference, xlabel=True):
-    ax.set_title(title, fontsize=10)
+    ax.set_title(title, fontsize=10, y=1.0, pad=TITLE_PAD_PT)
     ax.set_ylabel(ylabel, fontsize=9)
     ax.set_xlabel("time (s)" if xlabel else "", fontsize=9)
     ax.tick_params(labelsize=8)
