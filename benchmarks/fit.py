@@ -9,7 +9,8 @@ Figures printed (all wall times, medians):
 2. the first fit of each of ``--subjects`` new subjects (mass, height never
    fitted before in this process), divided by the warm fit: target <= 1.2
    (the fitting stage compiles nothing per subject when the derivation offers
-   the subject as parameters, ``PhaseEquations.implicit_p``; printed);
+   the subject as parameters, ``PhaseEquations.parametric``; printed), with
+   the NLPs the fit had to build: one per switch bracket no earlier fit used;
 3. ``gaitladder reproduce`` in ``--reproduce-runs`` fresh processes (warm disk
    caches): target <= 6 s.
 
@@ -30,7 +31,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 from _machine import machine_lines  # noqa: E402
 
 from gaitladder.dynamics.lagrange import derive  # noqa: E402
-from gaitladder.fitting import fit  # noqa: E402
+from gaitladder.fitting import fit, transcription  # noqa: E402
 from gaitladder.model.description import PAPER_SUBJECT, build_model  # noqa: E402
 from gaitladder.reference.gait_table import model_reference  # noqa: E402
 
@@ -66,12 +67,15 @@ def new_subjects(number: int, warm_s: float, count: int) -> None:
     for mass, height in NEW_SUBJECTS[:count]:
         model = build_model(number, mass_kg=mass, height_m=height)
         ref = model_reference(model)
+        before = set(transcription._CACHE)
         t, result = timed_fit(model, ref)
+        built = [k[-1] for k in transcription._CACHE if k not in before]
         eq = derive(model, model.phases[0].name)
-        parametric = hasattr(eq, "implicit_p")
+        parametric = hasattr(eq, "parametric")
         print(f"Model {number}, new subject {mass} kg {height} m: first fit {t:.3f} s = {t / warm_s:.2f}x the warm "
               f"fit (target <= 1.2); success {result.success}, cost {result.cost:.6g}; subject as NLP parameters: "
-              f"{'yes' if parametric else 'no (derivation binds the subject: a new NLP per subject)'}")
+              f"{'yes' if parametric else 'no (derivation binds the subject: a new NLP per subject)'}; NLPs built "
+              f"in this fit: {len(built)}{' (switch brackets ' + ', '.join(map(str, built)) + ')' if built else ''}")
 
 
 def reproduce(runs: int) -> None:

@@ -81,7 +81,7 @@ def reproduce(out_dir, *, seed: int = 0, starts: int = 16, timing: str = "paper"
     max_iter : int, optional
         IPOPT iteration limit of each local solve (default: :class:`FitOptions`').
     workers : {None, 1, 2}, optional
-        Processes: 2 fits the last model (the largest) and draws Figure 3 in a forked worker
+        Processes: 2 fits the largest model and draws Figure 3 in a forked worker
         (:mod:`gaitladder.study.workers`) while this process does the rest; 1 runs everything here. None
         (default): 2 when :func:`gaitladder.study.workers.parallel_available`, else 1. The results are
         bit-identical either way.
@@ -100,11 +100,13 @@ def reproduce(out_dir, *, seed: int = 0, starts: int = 16, timing: str = "paper"
                         seed=seed, starts=starts, max_iter=max_iter)
     if workers not in (None, 1, 2):
         raise UserError(f"workers must be 1 or 2 (or None: 2 when the machine allows), got {workers!r}")
-    parallel = len(models) > 1 and (parallel_available() if workers is None else workers == 2 and hasattr(os, "fork"))
+    allowed = parallel_available() if workers is None else workers == 2 and hasattr(os, "fork")
+    parallel = len(models) > 1 and allowed
     # Two processes on two CPUs: the largest model (Model 5's fit takes about as long as Models 1-4's) in a
-    # forked worker, the others here. The worker's progress lines are said after this process's, so the
-    # output is the serial run's, line for line.
-    own, heavy = (models[:-1], models[-1:]) if parallel else (models, ())
+    # forked worker, the others here. The worker's progress lines are said after this process's, so with the
+    # largest model last (the default order) the output is the serial run's, line for line.
+    heavy = (max(models),) if parallel else ()
+    own = tuple(n for n in models if n not in heavy)
 
     def here():
         done = fit_group(own, say=say)
