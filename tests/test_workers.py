@@ -97,3 +97,12 @@ def test_reproduce_with_two_processes_writes_the_serial_bytes(tmp_path):
     assert serial.keys() == parallel.keys() and "figure3_angles.png" in serial
     assert [k for k in serial if serial[k] != parallel[k]] == []
     assert _untimed(said[1]) == _untimed(said[2])  # the worker's progress lines are said in the serial order
+
+
+def test_a_worker_forked_from_another_thread_returns_its_value():
+    import threading
+    got = []
+    t = threading.Thread(target=lambda: got.append(workers.Worker(lambda: 7 * 6).result()))
+    t.start()
+    t.join(30)
+    assert got == [42]

@@ -74,7 +74,12 @@ class Worker:
             except (OSError, ValueError):
                 pass
         with _LOCK:
-            pid = os.fork()
+            try:
+                pid = os.fork()
+            except OSError:
+                os.close(read)
+                os.close(write)
+                raise
             if pid == 0:  # the child: never returns
                 os.close(read)
                 self._child(write, fn, args, kwargs)
@@ -90,10 +95,10 @@ class Worker:
         try:
             try:
                 signal.set_wakeup_fd(-1)  # the parent's interrupt watcher is not ours
-            except (ValueError, OSError):
+                for sig in (signal.SIGINT, signal.SIGTERM):
+                    signal.signal(sig, signal.SIG_DFL)
+            except (ValueError, OSError):  # not the main thread: the handlers are the parent's concern
                 pass
-            for sig in (signal.SIGINT, signal.SIGTERM):
-                signal.signal(sig, signal.SIG_DFL)
             _die_with_parent()
             _LIVE.clear()
             try:
