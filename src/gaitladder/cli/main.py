@@ -87,7 +87,8 @@ def build_parser() -> argparse.ArgumentParser:
 # --------------------------------------------------------------------------- interrupts
 
 _INTERRUPT_HOOKS: list[Callable[[], None]] = []
-_STOPPING = threading.Lock()
+_STOPPING = threading.RLock()  # held by the one thread that stops the process
+_STOPPING_STARTED = [False]
 _SIGNAL_NAMES = {signal.SIGINT: "SIGINT", signal.SIGTERM: "SIGTERM"}
 
 
@@ -106,7 +107,13 @@ def _stop(signum: int) -> None:
     if atomic.defer_while_committing(lambda: _stop(signum)):
         return  # finished files are being moved into place: stop right after the last move
     if not _STOPPING.acquire(blocking=False):
-        return  # the other path (handler or watcher) is already stopping
+        # The other path (handler or watcher) is stopping and ends the process: wait for it here rather than
+        # go on (e.g. the main thread writing into a temporary being removed, or seeing its killed worker
+        # end) and print a traceback or exit with another code first.
+        _STOPPING.acquire()
+    if _STOPPING_STARTED[0]:
+        return  # a second signal while this thread stops (the lock is re-entrant): let the first finish
+    _STOPPING_STARTED[0] = True
     for hook in list(_INTERRUPT_HOOKS):
         try:
             hook()

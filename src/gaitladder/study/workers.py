@@ -133,7 +133,10 @@ class Worker:
                 if not chunk:
                     break
                 chunks.append(chunk)
-            _, status = os.waitpid(self.pid, 0)
+            try:
+                _, status = os.waitpid(self.pid, 0)
+            except ChildProcessError:  # reaped by kill_live_workers (an interrupt is ending this process)
+                status = None
         except BaseException:
             self.kill()
             raise
