@@ -12,7 +12,8 @@ itself with :func:`gaitladder.cli.registry.subcommand` (re-exported here, so
 paths are the user's fault; any other exception is reported as a bug.
 
 Interrupts: while a command runs, SIGINT and SIGTERM remove every live
-temporary file and directory (:mod:`gaitladder.storage.atomic`), print one
+temporary file and directory (:mod:`gaitladder.storage.atomic`) after killing
+any forked worker (:mod:`gaitladder.study.workers`), print one
 line and end the process at once with ``os._exit`` -- also inside IPOPT
 (CasADi checks Python signals during long computations, and once turned
 Ctrl-C into a failed fit that replaced a good one) and inside C code that
@@ -86,7 +87,8 @@ def build_parser() -> argparse.ArgumentParser:
 # --------------------------------------------------------------------------- interrupts
 
 _INTERRUPT_HOOKS: list[Callable[[], None]] = []
-_STOPPING = threading.Lock()
+_STOPPING = threading.RLock()  # held by the one thread that stops the process
+_STOPPING_STARTED = [False]
 _SIGNAL_NAMES = {signal.SIGINT: "SIGINT", signal.SIGTERM: "SIGTERM"}
 
 
@@ -105,10 +107,22 @@ def _stop(signum: int) -> None:
     if atomic.defer_while_committing(lambda: _stop(signum)):
         return  # finished files are being moved into place: stop right after the last move
     if not _STOPPING.acquire(blocking=False):
-        return  # the other path (handler or watcher) is already stopping
+        # The other path (handler or watcher) is stopping and ends the process: wait for it here rather than
+        # go on (e.g. the main thread writing into a temporary being removed, or seeing its killed worker
+        # end) and print a traceback or exit with another code first.
+        _STOPPING.acquire()
+    if _STOPPING_STARTED[0]:
+        return  # a second signal while this thread stops (the lock is re-entrant): let the first finish
+    _STOPPING_STARTED[0] = True
     for hook in list(_INTERRUPT_HOOKS):
         try:
             hook()
+        except Exception:  # noqa: BLE001 -- stopping must not fail
+            pass
+    workers = sys.modules.get("gaitladder.study.workers")
+    if workers is not None:  # forked workers first, so none writes into a temporary being removed
+        try:
+            workers.kill_live_workers()
         except Exception:  # noqa: BLE001 -- stopping must not fail
             pass
     atomic.remove_live_temporaries()

@@ -9,8 +9,10 @@ in ``<out>.failed-YYYYmmdd-HHMMSS/``.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from functools import partial
 import json
 import math
+import os
 from pathlib import Path
 import time
 from typing import Callable
@@ -26,6 +28,7 @@ from gaitladder.model.description import PAPER_SUBJECT, build_model
 from gaitladder.model.ladder import PAPER_MODELS
 from gaitladder.reference.gait_table import GaitTable, default_timing, model_reference
 from gaitladder.storage.fit_dir import write_fit_dir
+from gaitladder.study.workers import parallel_available, run_both
 from gaitladder.products.tables import (findings, findings_markdown, grf_features, mechanisms_csv,
                                        reference_grf_features, table1_csv, table1_markdown, table1_rows)
 
@@ -62,7 +65,8 @@ class ReproduceResult:
 def reproduce(out_dir, *, seed: int = 0, starts: int = 16, timing: str | None = None, method: str = "collocation",
               models=PAPER_MODELS, table: GaitTable | None = None, mass_kg: float | None = None,
               height_m: float | None = None, progress: Callable[[str], None] | None = None,
-              max_iter: int | None = None, subject_said: str | None = None) -> ReproduceResult:
+              max_iter: int | None = None, subject_said: str | None = None,
+              workers: int | None = None) -> ReproduceResult:
     """Fit each model and write the reproduction into ``out_dir`` (see :data:`OUTPUT_FILES` and ``model<N>/``).
 
     Parameters
@@ -87,6 +91,11 @@ def reproduce(out_dir, *, seed: int = 0, starts: int = 16, timing: str | None = 
         IPOPT iteration limit of each local solve (default: :class:`FitOptions`').
     subject_said : str, optional
         Where the mass and height came from, for the outputs (default: worked out here).
+    workers : {None, 1, 2}, optional
+        Processes: 2 fits the largest single-support model and draws Figure 3 in a forked worker
+        (:mod:`gaitladder.study.workers`) while this process does the rest; 1 runs everything here. None
+        (default): 2 when :func:`gaitladder.study.workers.parallel_available`, else 1. The results are
+        bit-identical either way.
     """
     say = progress or (lambda msg: None)
     out = Path(out_dir)
@@ -98,32 +107,39 @@ def reproduce(out_dir, *, seed: int = 0, starts: int = 16, timing: str | None = 
     said = subject_said or said
     timing = default_timing(table) if timing is None else timing
     t0 = time.perf_counter()
-    fits, times = {}, {}
-    m1_free = m1_held = None
     models = tuple(models)
-    stride = None
+    times, stride = {}, None
     if any(build_model(n, mass_kg=mass, height_m=height).swap_pairs for n in models):
         stride = _fit_stride_models(models, table=table, timing=timing, mass=mass, height=height, say=say,
                                     max_iter=max_iter)
         times.update({n: s[0].solve_time_s for n, s in stride.items()})
-    for n in models:
-        if stride is not None and n in stride:
-            continue
-        model = build_model(n, mass_kg=mass, height_m=height)
-        ref = model_reference(model, table=table, timing=timing)
-        opts = FitOptions(method=method, seed=seed, starts=starts,
-                          **({} if max_iter is None else {"max_iter": max_iter}))
-        say(f"fitting model {n} ({method}, {starts} start{'s' if starts > 1 else ''}, seed {seed})")
-        fits[n] = fit(model, ref, options=opts, progress=say)
-        times[n] = fits[n].wall_time_s
-        if n == 1:
-            # Finding 1 is about the moment the kinematics need, so it is judged on a fit without the pull.
-            m1_free = fit(model, ref, options=replace(opts, moment_weight=0.0, starts=1))
-            if not ref.is_winter:
-                # On a subject Model 1's own fit tracks (it is not held at the reference's hip moment), so the
-                # finding's held fit is a second one, with Winter's-reference hold.
-                m1_held = fit(model, ref, options=replace(opts, moment_weight=DEFAULT_MOMENT_WEIGHTS["model1"],
-                                                          starts=1))
+    single = tuple(n for n in models if stride is None or n not in stride)
+    fit_group = partial(_fit_group, mass_kg=mass, height_m=height, table=table, timing=timing, method=method,
+                        seed=seed, starts=starts, max_iter=max_iter)
+    if workers not in (None, 1, 2):
+        raise UserError(f"workers must be 1 or 2 (or None: 2 when the machine allows), got {workers!r}")
+    allowed = parallel_available() if workers is None else workers == 2 and hasattr(os, "fork")
+    parallel = len(single) > 1 and allowed
+    # Two processes on two CPUs: the largest model (Model 5's fit takes about as long as Models 1-4's) in a
+    # forked worker, the others here. The worker's progress lines are said after this process's, so with the
+    # largest model last (the default order) the output is the serial run's, line for line.
+    heavy = (max(single),) if parallel else ()
+    own = tuple(n for n in single if n not in heavy)
+
+    def here():
+        done = fit_group(own, say=say)
+        if parallel:  # the figures' imports (matplotlib, ~0.5 s) while the worker still fits
+            import gaitladder.products.figures  # noqa: F401
+        return done
+
+    far, near = run_both(lambda: fit_group(heavy, say=None), here, parallel=parallel)
+    for line in far.said:
+        say(line)
+    found_fits = {**near.fits, **far.fits}
+    fits = {n: found_fits[n] for n in single}
+    times.update({n: r.wall_time_s for n, r in fits.items()})
+    m1_free = near.m1_free if near.m1_free is not None else far.m1_free
+    m1_held = near.m1_held if near.m1_held is not None else far.m1_held
     complete = (all(r.success for r in fits.values()) and (m1_free is None or bool(m1_free.success))
                 and (m1_held is None or bool(m1_held.success))
                 and all(s[0].success for s in (stride or {}).values()))
@@ -138,7 +154,7 @@ def reproduce(out_dir, *, seed: int = 0, starts: int = 16, timing: str | None = 
             _write_outputs(tmp, fits, rows, found, m1_free, timing=timing, seed=seed, starts=starts, method=method,
                            source=(table.source if table else "winter1991"), times=times,
                            wall=time.perf_counter() - t0, complete=complete, subject_said=said, m1_held=m1_held,
-                           stride_found=stride_found, stride=stride)
+                           stride_found=stride_found, stride=stride, parallel=parallel)
         else:
             _write_stride_only(tmp, stride, stride_found, timing=timing, wall=time.perf_counter() - t0,
                                complete=complete)
@@ -170,6 +186,42 @@ def _subject(table, mass_kg, height_m) -> tuple[float, float, str]:
             out[key] = PAPER_SUBJECT[key]
             said.append(f"{what} the paper's subject's")
     return out["mass_kg"], out["height_m"], "; ".join(said)
+
+
+@dataclass(frozen=True)
+class _Group:
+    """What :func:`_fit_group` fitted: the fits, Model 1's extra fits, and the progress lines it collected."""
+
+    fits: dict
+    m1_free: object
+    m1_held: object
+    said: list
+
+
+def _fit_group(numbers, *, mass_kg, height_m, table, timing, method, seed, starts, max_iter, say) -> _Group:
+    """Fit the models ``numbers`` (and Model 1's extra fits that judge its finding).
+
+    ``say`` None collects the progress lines in ``said`` (a worker's, said later by the parent).
+    """
+    said = []
+    say = say or said.append
+    fits, m1_free, m1_held = {}, None, None
+    for n in numbers:
+        model = build_model(n, mass_kg=mass_kg, height_m=height_m)
+        ref = model_reference(model, table=table, timing=timing)
+        opts = FitOptions(method=method, seed=seed, starts=starts,
+                          **({} if max_iter is None else {"max_iter": max_iter}))
+        say(f"fitting model {n} ({method}, {starts} start{'s' if starts > 1 else ''}, seed {seed})")
+        fits[n] = fit(model, ref, options=opts, progress=say)
+        if n == 1:
+            # Finding 1 is about the moment the kinematics need, so it is judged on a fit without the pull.
+            m1_free = fit(model, ref, options=replace(opts, moment_weight=0.0, starts=1))
+            if not ref.is_winter:
+                # On a subject Model 1's own fit tracks (it is not held at the reference's hip moment), so the
+                # finding's held fit is a second one, with Winter's-reference hold.
+                m1_held = fit(model, ref, options=replace(opts, moment_weight=DEFAULT_MOMENT_WEIGHTS["model1"],
+                                                          starts=1))
+    return _Group(fits=fits, m1_free=m1_free, m1_held=m1_held, said=said)
 
 
 def _permissions(tmp: Path) -> None:
@@ -233,8 +285,8 @@ def _write_stride_only(tmp: Path, stride, stride_found, *, timing, wall, complet
 
 
 def _write_outputs(tmp: Path, fits, rows, found, m1_free, *, timing, seed, starts, method, source, times, wall,
-                   complete, subject_said="", m1_held=None, stride_found=(), stride=None):
-    from gaitladder.products.figures import write_figures
+                   complete, subject_said="", m1_held=None, stride_found=(), stride=None, parallel=False):
+    from gaitladder.products.figures import FIGURE_FILES, figure3_angles, figure4_moments, figure5_grf
     ref_any = next(iter(fits.values())).reference
     winter_ref = ref_any.is_winter
     if winter_ref:
@@ -269,9 +321,19 @@ def _write_outputs(tmp: Path, fits, rows, found, m1_free, *, timing, seed, start
                        " (unknown in the window: Winter's numbers are used)."))
     (tmp / "findings.md").write_text(findings_markdown(found, preface=preface,
                                                        subject=None if winter_ref else ref_any.subject))
-    write_figures({n: (r.simulation, r.reference) for n, r in fits.items()}, tmp)
-    for n, r in fits.items():
-        write_fit_dir(r, tmp / f"model{n}")
+    pairs = {n: (r.simulation, r.reference) for n, r in fits.items()}
+    parallel = parallel and len(fits) > 1
+
+    def the_rest():
+        if not parallel:
+            figure3_angles(pairs, tmp / FIGURE_FILES["figure3"])
+        figure4_moments(pairs, tmp / FIGURE_FILES["figure4"])
+        figure5_grf(pairs, tmp / FIGURE_FILES["figure5"])
+        for n, r in fits.items():
+            write_fit_dir(r, tmp / f"model{n}")
+
+    # Figure 3 (about half the drawing time) in a forked worker while this process draws the others.
+    run_both(lambda: figure3_angles(pairs, tmp / FIGURE_FILES["figure3"]), the_rest, parallel=parallel)
     summary = {
         "timing": timing, "reference_source": source, "method": method, "seed": seed, "starts": starts,
         "reference": {"subject": ref_any.subject, "window_pct": [ref_any.percent_start, ref_any.percent_end],
