@@ -353,3 +353,13 @@ def test_cohort_manifest_reads_mass_and_height_from_each_trial(cohort_folder, tm
         assert float(r["mass_kg"]) == 67.0 and float(r["height_m"]) == pytest.approx(1.655, abs=1e-6)
     code, _, stderr = in_process(capsys, "cohort-manifest", tmp_path / "nowhere", "--out", tmp_path / "m2.csv")
     assert code == 2 and "does not exist" in stderr and not (tmp_path / "m2.csv").exists()
+
+
+def test_model6_in_a_cohort_is_refused_in_one_line(tmp_path, capsys):
+    write_trial(tmp_path / "a.csv", 70.0, 1.7)
+    (tmp_path / "m.csv").write_text("subject_id,trial\na,a.csv\n")
+    code, _, stderr = in_process(capsys, "cohort", tmp_path / "m.csv", "--out", tmp_path / "out", "--models", "1,6")
+    assert code == 2 and "Model 6 (the whole stride) is not run in cohorts yet" in stderr, stderr
+    assert len(stderr.strip().splitlines()) == 1 and not (tmp_path / "out").exists()
+    with pytest.raises(UserError, match="whole stride"):
+        SubjectSpec(subject_id="x", trial="x.csv", mass_kg=70.0, height_m=1.7, options=OPTIONS, models=(6,))

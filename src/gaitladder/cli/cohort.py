@@ -23,6 +23,12 @@ def _models(text: str) -> tuple[int, ...]:
         raise InputError("--models is empty; give e.g. --models 1,2,3,4,5")
     if len(set(models)) != len(models):
         raise InputError(f"--models names a model twice ({text}); give each once, e.g. --models 1,2,3,4,5")
+    from gaitladder.model.ladder import PAPER_MODELS
+    stride = [m for m in models if m not in PAPER_MODELS]
+    if stride:
+        raise InputError(f"--models {text}: Model {stride[0]} (the whole stride) is not run in cohorts yet, only "
+                         f"the single-support Models {PAPER_MODELS[0]}-{PAPER_MODELS[-1]}; drop it "
+                         f"(fit it per subject with 'gaitladder fit --model {stride[0]} --reference TRIAL.csv')")
     return models
 
 

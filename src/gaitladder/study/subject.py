@@ -81,10 +81,12 @@ class SubjectSpec:
         if not isinstance(self.trial, (GaitTable, str)):
             raise UserError(f"{where}: trial must be a GaitTable or a path string, got {type(self.trial).__name__}; "
                             "pass str(path)")
-        bad = [n for n in self.models if n not in MODEL_NUMBERS]
+        bad = [n for n in self.models if n not in PAPER_MODELS]
         if bad or not self.models or len(set(self.models)) != len(self.models):
+            # Model 6's half-stride fit has its own driver and outputs (fitting.stride), not yet a subject task.
             raise UserError(f"{where}: models {self.models} must be distinct numbers from "
-                            f"{', '.join(map(str, MODEL_NUMBERS))}; e.g. models=(1, 2, 3)")
+                            f"{', '.join(map(str, PAPER_MODELS))} (the single-support ladder; the whole stride, "
+                            f"Model {max(MODEL_NUMBERS)}, is not run per subject yet); e.g. models=(1, 2, 3)")
         if self.timing is not None and self.timing not in TIMINGS:
             raise UserError(f"{where}: unknown timing {self.timing!r}; choose paper or natural")
         if self.side is not None and self.side not in SIDES:
