@@ -81,8 +81,13 @@ def test_resimulation_check_flags_a_coarse_mesh():
     res = fit(m, model_reference(m), options=FitOptions(starts=1, n_intervals=4, refine_mesh=False))
     assert res.resim_max_deviation_deg > 0.1
     assert any("re-simulation deviates" in w for w in res.warnings)
-    refined = fit(m, model_reference(m), options=FitOptions(starts=1, n_intervals=4))
+    said = []
+    refined = fit(m, model_reference(m), options=FitOptions(starts=1, n_intervals=4), progress=said.append)
     assert refined.resim_max_deviation_deg <= 0.1 and refined.options.n_intervals > 4
+    # Each finer mesh starts from the coarser optimum: one global stage, then one local solve per mesh.
+    assert sum("global stage" in s for s in said) == 1
+    meshes = [s for s in said if "local solve on" in s]
+    assert len(meshes) == sum("refining the mesh" in s for s in said) >= 1
 
 
 def test_moment_pull_keeps_moments_near_winter():

@@ -73,23 +73,36 @@ def fit(model: ModelDescription, reference: ModelReference, *, options: FitOptio
     plan = phase_plan(model, phases)
     say = progress or (lambda msg: None)
     t_start = time.perf_counter()
-    result = finish(model, reference, opts, solve(model, reference, opts, plan, say), 0.0, phase)
+    sol = solve(model, reference, opts, plan, say)
+    result = finish(model, reference, opts, sol, 0.0, phase)
     while (opts.refine_mesh and result.resim_max_deviation_deg > RESIM_TOLERANCE_DEG
            and opts.n_intervals < MAX_INTERVALS):
-        # The forward dynamics amplify discretisation error; a finer mesh is the fix.
+        # The forward dynamics amplify discretisation error; a finer mesh is the fix. It starts from the coarse
+        # optimum (its switch times included): the global stage already chose the basin, and starting afresh
+        # walked the switch brackets across the whole mesh again (a new NLP per bracket).
         opts = replace(opts, n_intervals=min(2 * opts.n_intervals, MAX_INTERVALS))
         say(f"{model.name}: re-simulation deviates {result.resim_max_deviation_deg:.3g} deg; "
-            f"refining the mesh to {opts.n_intervals} intervals")
-        result = finish(model, reference, opts, solve(model, reference, opts, plan, say), 0.0, phase)
+            f"refining the mesh to {opts.n_intervals} intervals from the coarse optimum")
+        sol = solve(model, reference, opts, plan, say, warm=sol) if sol.success else solve(
+            model, reference, opts, plan, say)
+        result = finish(model, reference, opts, sol, 0.0, phase)
     result = replace(result, wall_time_s=time.perf_counter() - t_start)
     say(f"{model.name}: cost {result.cost:.4g}, re-simulation deviation {result.resim_max_deviation_deg:.3g} deg, "
         f"{result.wall_time_s:.1f} s")
     return result
 
 
-def solve(model, reference, opts: FitOptions, plan: tuple, say) -> Solution:
-    """First-phase stage (multi-phase plans), global stage, local solves: the fitted variables."""
+def solve(model, reference, opts: FitOptions, plan: tuple, say, *, warm: Solution | None = None) -> Solution:
+    """First-phase stage (multi-phase plans), global stage, local solves: the fitted variables.
+
+    ``warm``: a converged solution on a coarser mesh; then one local solve from it instead of the stages.
+    """
     method = METHOD_CLASSES[opts.method]
+    if warm is not None and warm.guess is not None:
+        problem = method(model, reference, opts, plan)
+        tr, out = problem.solve(warm.guess, tol=opts.tol)
+        say(f"{model.name}: local solve on {opts.n_intervals} intervals: cost {out.cost:.4g} ({out.status})")
+        return _solution(problem, tr, out, iterations=problem.iterations, start_costs=warm.start_costs)
     T = reference.duration_s
     base = reference_guess(reference, opts.n_nodes)
     iterations = 0
@@ -123,10 +136,14 @@ def solve(model, reference, opts: FitOptions, plan: tuple, say) -> Solution:
     tr, out = best
     if len(order) > 1:
         tr, out = problem.solve(problem.guess_of(tr, out.x), tol=opts.tol)
+    return _solution(problem, tr, out, iterations=iterations + problem.iterations, start_costs=tuple(scores))
+
+
+def _solution(problem, tr, out, *, iterations: int, start_costs: tuple) -> Solution:
     t_s, angles, initial, nodes = problem.trajectory(tr, out.x)
     return Solution(initial=initial, nodes_nm=nodes, t_s=t_s, angles_rad=angles,
                     switch_times_s=tr.switch_times(out.x), cost=out.cost, status=out.status, success=out.success,
-                    iterations=iterations + problem.iterations, start_costs=tuple(scores))
+                    iterations=iterations, start_costs=start_costs, guess=problem.guess_of(tr, out.x))
 
 
 def trial_cost(model, reference, opts, phase_held, nodes_nm, initial, *, scorer: SampledCost | None = None) -> float:

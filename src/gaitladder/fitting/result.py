@@ -109,7 +109,8 @@ class Solution:
     """What a transcription hands to the driver: the fitted variables and the optimiser's trajectory.
 
     ``t_s`` (P,) s and ``angles_rad`` (P, S) rad: the optimiser's trajectory; ``nodes_nm`` (K, m) N*m;
-    ``switch_times_s`` s, one per transition.
+    ``switch_times_s`` s, one per transition; ``guess``: the solution as a :class:`Guess`, to start a finer mesh
+    from.
     """
 
     initial: InitialState
@@ -122,6 +123,7 @@ class Solution:
     success: bool
     iterations: int
     start_costs: tuple
+    guess: object = None
 
 
 LONG_WINDOW_S = 0.5
