@@ -133,3 +133,58 @@ def test_a_fitted_stride_as_synthetic_truth_is_recovered(winter_fit):
     assert max(tracking["joint_angle_rms_deg"].values()) <= 0.35
     assert max(v for k, v in tracking["grf_y_rms_bw_pct"].items() if k != "total") <= 3.0
     np.testing.assert_allclose(again.switch_times_s, fit.switch_times_s, atol=0.01)
+
+
+@pytest.fixture(scope="module")
+def refined_fit(winter_fit):
+    from gaitladder.fitting.stride import REFINED_INTERVALS, refine_stride
+    model, reference, fit = winter_fit
+    return refine_stride(fit, reference, options=StrideOptions(intervals=REFINED_INTERVALS))
+
+
+def _resimulate(fit, phase_from, until_s, *, hold):
+    """The simulator from the fit's state at the start of ``phase_from`` under the fit's moments, to ``until_s``."""
+    from gaitladder.fitting.stride import stride_schedule
+    from gaitladder.simulation import InitialState, simulate
+    phases = np.array(fit.phase)
+    i0 = 0 if phase_from == "loading" else int(np.flatnonzero(phases == phase_from)[0]) - 1
+    t0 = fit.t_s[i0]
+    eq = derive(fit.model, phase_from)
+    init = InitialState(angles_rad=dict(zip(eq.coordinates, fit.q[i0])),
+                        velocities_rps=dict(zip(eq.coordinates, fit.qd[i0])))
+    moments = stride_schedule(fit, start_s=t0, duration_s=until_s - t0, node_interval_s=2.5e-4)
+    res = simulate(fit.model, moments=moments, initial=init, duration_s=until_s - t0,
+                   phase=phase_from if hold else None)
+    pts = (fit.t_s >= t0) & (fit.t_s <= until_s)
+    sim = np.column_stack([np.interp(fit.t_s[pts] - t0, res.t_s, res.angles_rad[:, c])
+                           for c in range(res.angles_rad.shape[1])])
+    return res, t0, float(np.degrees(np.max(np.abs(sim - fit.angles_rad[pts]))))
+
+
+def test_the_refined_fit_resimulates_open_loop_through_double_support_and_foot_flat(winter_fit, refined_fit):
+    """The simulator with the model's own events, from the fit's start under its moments (the Hermite-Simpson
+    quadratic per interval), follows the refined fit within 0.1 deg (measured 0.019) up to heel rise, and its foot
+    flat fires within 5 ms of the fit's switch (measured 3 ms). On the default mesh (~22 ms intervals in loading) it
+    was 0.35 deg by foot flat: the Hermite-Simpson error, not the events."""
+    fit = refined_fit
+    assert fit.success, fit.message
+    res, _, dev = _resimulate(fit, "loading", fit.switch_times_s[2], hold=False)
+    assert dev <= 0.1
+    flat = [e.time_s for e in res.events if e.to_phase == "flat_double"]
+    assert abs(flat[0] - fit.switch_times_s[0]) <= 0.005
+    assert [e.to_phase for e in res.events[:2]] == ["flat_double", "foot_flat"]
+    _, _, coarse = _resimulate(winter_fit[2], "loading", winter_fit[2].switch_times_s[0], hold=True)
+    assert coarse > 3 * dev
+
+
+def test_heel_rise_resimulates_for_its_first_tenth_of_a_second_and_then_diverges(refined_fit):
+    """Single support on the MTP is open-loop unstable (errors e-fold in ~37 ms; the worst initial-state error grows
+    ~2e4-fold into the angles over the 0.37 s of heel rise): from the fit's state at heel rise the simulator follows
+    it within 0.1 deg for 0.1 s, and not over the whole phase -- the 0.1 deg re-simulation target over the half
+    stride is out of reach open loop."""
+    fit = refined_fit
+    start = fit.switch_times_s[2]
+    _, _, early = _resimulate(fit, "heel_rise", start + 0.1, hold=True)
+    assert early <= 0.1
+    _, _, whole = _resimulate(fit, "heel_rise", fit.t_s[-1], hold=True)
+    assert whole > 1.0

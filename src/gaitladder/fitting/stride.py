@@ -58,6 +58,9 @@ FRICTION_COEFFICIENT = 0.8
 """Coulomb bound |F_x| <= mu F_y of each foot (dimensionless)."""
 DEFAULT_INTERVALS = FrozenMap({"loading": 4, "flat_double": 3, "foot_flat": 10, "heel_rise": 10})
 """Mesh intervals per phase of the half stride."""
+REFINED_INTERVALS = FrozenMap({"loading": 12, "flat_double": 3, "foot_flat": 12, "heel_rise": 30})
+"""A finer mesh (intervals ~12 ms, from ~22 and ~38 ms) for :func:`refine_stride`: there the simulator run open loop
+under the fit's moments follows the fit to <= 0.02 deg through double support and foot flat."""
 DEFAULT_SWITCH_PCT = (8.0, 12.0, 34.0)
 """Initial guess of the switch times, % of the stride: foot flat, contralateral toe-off, heel rise."""
 
@@ -134,6 +137,8 @@ class StrideFit:
     message: str
     iterations: int
     solve_time_s: float
+    x: np.ndarray | None = None
+    """The NLP's solution vector (to start another solve from, or evaluate terms of the objective at)."""
 
     @property
     def angles_rad(self) -> np.ndarray:
@@ -405,12 +410,18 @@ def fit_stride(model, reference, *, options: StrideOptions) -> StrideFit:
     if not model.swap_pairs or reference.foot_grf_bw_pct is None:
         raise ValueError(f"fit_stride needs a half-stride swap model (Model 6) and its both-feet reference; "
                          f"{model.name} has no swap map")
-    nlp = _Stride(model, reference, options)
+    return solve_stride(_Stride(model, reference, options), options)
+
+
+def solve_stride(nlp: "_Stride", options: StrideOptions, x0=None) -> StrideFit:
+    """Solve a built half-stride NLP (the tracking one, or another objective on the same constraints) from
+    ``x0`` (default the NLP's own guess) and unpack it."""
+    model = nlp.model
     solver = ca.nlpsol("stride", "ipopt", nlp.nlp, {
         "ipopt.tol": options.tol, "ipopt.max_iter": options.max_iter, "ipopt.print_level": 0, "print_time": False,
         "ipopt.linear_solver": "mumps", "ipopt.mu_strategy": "adaptive", "ipopt.sb": "yes"})
     t0 = time.perf_counter()
-    sol = solver(x0=nlp.x0, lbx=nlp.lbx, ubx=nlp.ubx, lbg=nlp.lbg, ubg=nlp.ubg)
+    sol = solver(x0=nlp.x0 if x0 is None else x0, lbx=nlp.lbx, ubx=nlp.ubx, lbg=nlp.lbg, ubg=nlp.ubg)
     elapsed = time.perf_counter() - t0
     stats = solver.stats()
     x = sol["x"]
@@ -458,7 +469,81 @@ def fit_stride(model, reference, *, options: StrideOptions) -> StrideFit:
                      foot_cop_x_m=FrozenMap({f: np.concatenate(v) for f, v in cops.items()}),
                      switch_times_s=tuple(np.cumsum(durs)[:-1]), success=bool(stats["success"]),
                      message=str(stats["return_status"]), iterations=int(stats.get("iter_count", -1)),
-                     solve_time_s=elapsed)
+                     solve_time_s=elapsed, x=np.asarray(x, dtype=float).ravel())
 
 
-__all__ = ["StrideOptions", "StrideFit", "fit_stride", "stride_tracking", "FRICTION_COEFFICIENT", "DEFAULT_INTERVALS"]
+
+def _phase_points(fit: StrideFit) -> tuple:
+    """Points per phase (2 N + 1, the shared switch point counted in both) of a solved stride."""
+    counts = [sum(1 for ph in fit.phase if ph == p.name) for p in fit.model.phases]
+    return tuple(c + (0 if k == 0 else 1) for k, c in enumerate(counts))
+
+
+def interpolated_guess(fit: StrideFit, nlp: "_Stride") -> np.ndarray:
+    """The solution vector of ``fit`` carried onto ``nlp``'s mesh (same model and phases, other intervals).
+
+    Each phase's variables (the scaled ``q, q', q''``, moments and multipliers) are interpolated in the phase's own
+    normalised time by a not-a-knot cubic spline through the old points; the durations are kept. A start for a mesh
+    refinement that begins at the coarse optimum instead of at the reference.
+    """
+    if fit.x is None:
+        raise ValueError("the stride fit carries no solution vector to interpolate")
+    n, m = nlp.n, nlp.m
+    old_points = _phase_points(fit)
+    k_dur = len(nlp.phases)
+    out = [np.asarray(fit.x[:k_dur], dtype=float)]
+    i = k_dur
+    for (name, _, _, _, _, _, rows, _, P), P_old in zip(nlp.blocks, old_points):
+        s_old, s_new = np.linspace(0.0, 1.0, P_old), np.linspace(0.0, 1.0, P)
+        for size in (n, n, n, m, len(rows)):
+            block = fit.x[i:i + size * P_old].reshape((size, P_old), order="F")
+            i += size * P_old
+            out.append(CubicSpline(s_old, block, axis=1)(s_new).ravel(order="F"))
+    if i != fit.x.size:
+        raise ValueError("the stride fit's solution does not match this model's phases")
+    return np.concatenate(out)
+
+
+def stride_moments(fit: StrideFit, t_s) -> np.ndarray:
+    """The fit's joint moments (N*m, shape (N, m)) at times ``t_s`` (s, shape (N,)): Hermite-Simpson's own interpolant.
+
+    In each mesh interval the moment is the quadratic through its start, midpoint and end values (the collocation
+    points' moments); continuous across intervals and phases.
+    """
+    t = np.atleast_1d(np.asarray(t_s, dtype=float))
+    tp, tau = fit.t_s, fit.moments_nm
+    # Every phase adds 2 N points after the first point, so each interval starts at an even index.
+    start = np.clip(np.searchsorted(tp, t, side="right") - 1, 0, tp.size - 2)
+    start = np.minimum(start - start % 2, tp.size - 3)
+    ta, tm, tb = tp[start], tp[start + 1], tp[start + 2]
+    la = (t - tm) * (t - tb) / ((ta - tm) * (ta - tb))
+    lm = (t - ta) * (t - tb) / ((tm - ta) * (tm - tb))
+    lb = (t - ta) * (t - tm) / ((tb - ta) * (tb - tm))
+    return la[:, None] * tau[start] + lm[:, None] * tau[start + 1] + lb[:, None] * tau[start + 2]
+
+
+def stride_schedule(fit: StrideFit, *, start_s: float, duration_s: float, node_interval_s: float):
+    """The fit's moments from ``start_s`` for ``duration_s`` (s) as a simulator :class:`MomentSchedule` (time from 0).
+
+    Nodes every ~``node_interval_s`` (s) sampled from :func:`stride_moments`; the schedule's cubic spline then differs
+    from the fit's piecewise quadratic only near the intervals' joins (its kinks), by O(node interval^2).
+    """
+    from gaitladder.dynamics.actuation import MomentSchedule
+    count = max(int(round(duration_s / node_interval_s)) + 1, 4)
+    times = np.linspace(0.0, duration_s, count)
+    return MomentSchedule(joints=tuple(fit.model.moment_joints), times_s=times,
+                          nodes_nm=stride_moments(fit, times + start_s))
+
+
+def refine_stride(fit: StrideFit, reference, *, options: StrideOptions) -> StrideFit:
+    """Solve the half stride again on ``options.intervals`` (a finer mesh), started from ``fit`` interpolated onto it.
+
+    Hermite-Simpson's error falls as ``h^4``: a mesh fine enough that the simulator, run open loop under the fit's
+    moments, follows the fit (Model 6's single support on the MTP amplifies an error ~300-fold over the half stride).
+    """
+    nlp = _Stride(fit.model, reference, options)
+    return solve_stride(nlp, options, x0=interpolated_guess(fit, nlp))
+
+
+__all__ = ["StrideOptions", "StrideFit", "fit_stride", "solve_stride", "refine_stride", "interpolated_guess", "stride_moments", "stride_schedule", "stride_tracking", "FRICTION_COEFFICIENT", "DEFAULT_INTERVALS",
+           "REFINED_INTERVALS"]
