@@ -163,9 +163,9 @@ def _resimulate(fit, phase_from, until_s, *, hold):
 
 def test_the_refined_fit_resimulates_open_loop_through_double_support_and_foot_flat(winter_fit, refined_fit):
     """The simulator with the model's own events, from the fit's start under its moments (the Hermite-Simpson
-    quadratic per interval), follows the refined fit within 0.1 deg (measured 0.019) up to heel rise, and its foot
-    flat fires within 5 ms of the fit's switch (measured 3 ms). On the default mesh (~22 ms intervals in loading) it
-    was 0.35 deg by foot flat: the Hermite-Simpson error, not the events."""
+    quadratic per interval), follows the refined fit within 0.1 deg up to heel rise (measured 0.078; 0.017 up to the
+    other toe-off), and its foot flat fires within 5 ms of the fit's switch (measured 3 ms). On the default mesh (~22 ms intervals in loading) it
+    was 0.35 deg by foot flat (0.74 by heel rise): the Hermite-Simpson error, not the events."""
     fit = refined_fit
     assert fit.success, fit.message
     res, _, dev = _resimulate(fit, "loading", fit.switch_times_s[2], hold=False)

@@ -60,7 +60,7 @@ DEFAULT_INTERVALS = FrozenMap({"loading": 4, "flat_double": 3, "foot_flat": 10, 
 """Mesh intervals per phase of the half stride."""
 REFINED_INTERVALS = FrozenMap({"loading": 12, "flat_double": 3, "foot_flat": 12, "heel_rise": 30})
 """A finer mesh (intervals ~12 ms, from ~22 and ~38 ms) for :func:`refine_stride`: there the simulator run open loop
-under the fit's moments follows the fit to <= 0.02 deg through double support and foot flat."""
+under the fit's moments follows the fit to <= 0.08 deg through double support and foot flat."""
 DEFAULT_SWITCH_PCT = (8.0, 12.0, 34.0)
 """Initial guess of the switch times, % of the stride: foot flat, contralateral toe-off, heel rise."""
 
