@@ -466,3 +466,24 @@ def test_describe_sheet_lives_in_the_library():
     assert f"({leg:.3f} kg)" in contralateral_leg(m3, a)["text"]
     lines = description_lines(m3, number=3, title="t", subject_said="s")
     assert lines[0] == "Model 3 (model3): t" and any(ln.startswith("  stance_shank ") for ln in lines)
+
+
+def test_the_entry_point_ends_the_process_with_the_exit_code_and_flushed_output(tmp_path):
+    """``python -m gaitladder`` ends by ``os._exit`` after its exit handlers: the output piped to a file is
+    complete, the exit code is the command's, and an exit handler still runs."""
+    import json
+    import subprocess
+    src = str(Path(__file__).resolve().parents[1] / "src")
+    env = dict(os.environ, PYTHONPATH=src)
+    p = subprocess.run([sys.executable, "-m", "gaitladder", "describe", "--model", "5", "--json"],
+                       capture_output=True, text=True, env=env, timeout=120)
+    assert p.returncode == 0, p.stderr
+    assert json.loads(p.stdout)["segments"]  # complete JSON: the buffered stdout was flushed
+    bad = subprocess.run([sys.executable, "-m", "gaitladder", "describe", "--model", "9"], capture_output=True,
+                         text=True, env=env, timeout=120)
+    assert bad.returncode == 2 and bad.stderr.count("\n") == 1
+    flag = tmp_path / "atexit-ran"
+    code = ("import atexit, sys; from gaitladder.cli.main import run; "
+            f"atexit.register(lambda: open({str(flag)!r}, 'w').close()); run(['describe', '--model', '1'])")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
+    assert done.returncode == 0 and flag.exists() and "model1" in done.stdout

@@ -1,5 +1,5 @@
 """``python -m gaitladder``: the command line."""
-from gaitladder.cli.main import main
+from gaitladder.cli.main import run
 
 if __name__ == "__main__":  # spawned worker processes (Dask, multiprocessing) re-import this module
-    raise SystemExit(main())
+    run()

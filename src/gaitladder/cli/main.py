@@ -295,5 +295,28 @@ def _run(args, ui: Ui) -> int:
         return _report_bug(exc, args.command)
 
 
+def run(argv=None):
+    """The console entry point: :func:`main`, then end the process with its exit code.
+
+    The interpreter's own teardown (module clean-up and the destructors of the fits' CasADi and IPOPT
+    objects) costs about half a second after ``reproduce`` and does nothing the command needs: every
+    output is already written and closed (atomically), and the temporaries are gone. So the exit
+    handlers are run and the process ends at once -- unless another non-daemon thread still runs,
+    which the ordinary exit would wait for.
+    """
+    code = main(argv)
+    others = [t for t in threading.enumerate() if t is not threading.main_thread() and t.is_alive() and not t.daemon]
+    if others:
+        sys.exit(code)
+    import atexit
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe (e.g. `| head`): nothing more can reach it
+            pass
+    os._exit(code)
+
+
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    run()
