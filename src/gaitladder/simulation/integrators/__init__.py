@@ -34,6 +34,23 @@ def chatter_message(model, events) -> str | None:
             "once (the model has left its contacts' physical range, e.g. fallen); check the moments and initial state")
 
 
+def cross(model, transition, eq, y_end, *, time_s: float, from_phase: str, events: list):
+    """Record ``transition``'s event at ``time_s`` (s) in ``events`` and carry the state ``y_end`` across it.
+
+    Returns ``(stuck, new_eq, y0)``: ``stuck`` is :func:`chatter_message`'s reason to stop (then ``new_eq`` and
+    ``y0`` are None), else None with the next phase's equations and its start state (the transition's reset).
+    """
+    from gaitladder.dynamics.lagrange import derive
+    from gaitladder.simulation.result import Event
+    from gaitladder.simulation.state import reset
+    events.append(Event(name=transition.event, time_s=time_s, from_phase=from_phase, to_phase=transition.to_phase))
+    stuck = chatter_message(model, events)
+    if stuck is not None:
+        return stuck, None, None
+    new_eq = derive(model, transition.to_phase)
+    return None, new_eq, reset(transition, eq, new_eq, y_end)
+
+
 def integrator_for(method: str) -> Integrator:
     """``"cvodes"`` -> the compiled CVODES path; any other name -> ``solve_ivp`` with that method."""
     if method == "cvodes":

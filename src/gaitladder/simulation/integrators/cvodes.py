@@ -15,13 +15,12 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 from gaitladder.dynamics.actuation import MomentSchedule
-from gaitladder.dynamics.lagrange import PhaseEquations, derive
+from gaitladder.dynamics.lagrange import PhaseEquations
 from gaitladder.model.events import landmark_at
 from gaitladder.simulation.codegen import native
 from gaitladder.simulation.events import switching_expression
-from gaitladder.simulation.integrators import chatter_message
-from gaitladder.simulation.result import (SAMPLE_INTERVAL_S, STATUS_FAILED, STATUS_FINISHED, Event, Piece, Run)
-from gaitladder.simulation.state import reset
+from gaitladder.simulation.integrators import cross
+from gaitladder.simulation.result import (SAMPLE_INTERVAL_S, STATUS_FAILED, STATUS_FINISHED, Piece, Run)
 
 
 class IntegrationFailed(RuntimeError):
@@ -63,12 +62,9 @@ def run(model, eq, y0, moments, t_samples, *, follow, rtol, atol, method="cvodes
                 return Run(tuple(pieces), tuple(events), STATUS_FAILED, failure)
             if k is None:
                 break
-        events.append(Event(name=transition.event, time_s=t_switch, from_phase=current, to_phase=transition.to_phase))
-        stuck = chatter_message(model, events)
+        stuck, new_eq, y0 = cross(model, transition, eq, y_end, time_s=t_switch, from_phase=current, events=events)
         if stuck is not None:
             return Run(tuple(pieces), tuple(events), STATUS_FAILED, stuck)
-        new_eq = derive(model, transition.to_phase)
-        y0 = reset(transition, eq, new_eq, y_end)
         eq, current, t0 = new_eq, transition.to_phase, t_switch
         if t_switch > t_samples[-1]:
             break

@@ -4,11 +4,9 @@ from __future__ import annotations
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from gaitladder.dynamics.lagrange import derive
 from gaitladder.simulation.events import switching_function
-from gaitladder.simulation.integrators import chatter_message
-from gaitladder.simulation.result import STATUS_FAILED, STATUS_FINISHED, Event, Piece, Run
-from gaitladder.simulation.state import reset
+from gaitladder.simulation.integrators import cross
+from gaitladder.simulation.result import STATUS_FAILED, STATUS_FINISHED, Piece, Run
 
 
 def _rhs(eq, moments, t, y):
@@ -54,12 +52,9 @@ def run(model, eq, y0, moments, t_samples, *, follow, rtol, atol, method) -> Run
             if sol.status != 1:
                 break
             t_switch, y_end = float(sol.t_events[0][0]), sol.y_events[0][0]
-        events.append(Event(name=transition.event, time_s=t_switch, from_phase=current, to_phase=transition.to_phase))
-        stuck = chatter_message(model, events)
+        stuck, new_eq, y0 = cross(model, transition, eq, y_end, time_s=t_switch, from_phase=current, events=events)
         if stuck is not None:
             return Run(tuple(pieces), tuple(events), STATUS_FAILED, stuck)
-        new_eq = derive(model, transition.to_phase)
-        y0 = reset(transition, eq, new_eq, y_end)
         eq, current, t0 = new_eq, transition.to_phase, t_switch
         if t_switch >= duration_s:
             break
