@@ -6,10 +6,11 @@ import numpy as np
 import pytest
 
 from gaitladder.simulation import codegen
-from gaitladder.simulation.integrators import cvodes
-from gaitladder.dynamics.actuation import MomentSchedule
+from gaitladder.simulation.integrators import cvodes, scipy_ivp
+from gaitladder.dynamics.actuation import MomentSchedule, node_times
 from gaitladder.dynamics.lagrange import derive, ldl_solve
-from gaitladder.reference.gait_table import PAPER_DURATION_S
+from gaitladder.reference.gait_table import PAPER_DURATION_S, model_reference
+from gaitladder.simulation.result import sample_times
 from gaitladder.simulation.simulator import simulate
 
 
@@ -98,3 +99,47 @@ def test_bad_tolerance_is_refused(model_of, initial_of):
     zero = MomentSchedule.zeros(model.moment_joints, duration_s=0.1, n_nodes=5)
     with pytest.raises(ValueError, match="tolerances"):
         simulate(model, moments=zero, initial=initial_of(model, "foot_flat"), duration_s=0.1, rtol=0.0)
+
+
+def _winter_schedule_over(model, duration_s):
+    t = node_times(duration_s, 21)
+    return MomentSchedule(joints=model.moment_joints, times_s=t, nodes_nm=model_reference(model).at(t)[2])
+
+
+@pytest.mark.parametrize("number", [3, 5])
+@pytest.mark.parametrize("duration_s", [PAPER_DURATION_S, 0.1875])  # 0.1875 s: Model 5's heel rises ~0.5 ms before
+def test_both_integrators_end_on_the_same_sample(number, duration_s, model_of, initial_of):
+    model = model_of(number)
+    moments = _winter_schedule_over(model, duration_s)
+    initial = initial_of(model, "foot_flat")
+    fast = simulate(model, moments=moments, initial=initial, duration_s=duration_s)
+    slow = simulate(model, moments=moments, initial=initial, duration_s=duration_s, method="DOP853")
+    assert len(fast.events) == len(slow.events) == (number == 5)
+    assert fast.t_s.size == slow.t_s.size == sample_times(duration_s).size
+    assert fast.t_s[-1] == slow.t_s[-1] == duration_s
+    assert fast.phase == slow.phase
+
+
+def test_a_switch_on_the_last_sample_gives_that_sample_to_the_next_phase(model_of, initial_of, monkeypatch):
+    """The sample at a switch's instant is the next phase's, at the end of the run too (run_ends_at's rule).
+
+    The heel-rise event is replaced by one that fires exactly at the last sample (``t - duration``), so
+    solve_ivp's root is that sample to the bit.
+    """
+    model = model_of(5)
+    duration_s = 0.1
+    moments = _winter_schedule_over(model, duration_s)
+
+    def at_the_end(eq, transition, moments):
+        def event(t, y):
+            return t - duration_s
+        event.terminal, event.direction = True, 1.0
+        return event
+
+    monkeypatch.setattr(scipy_ivp, "_event", at_the_end)
+    res = simulate(model, moments=moments, initial=initial_of(model, "foot_flat"), duration_s=duration_s,
+                   method="DOP853")
+    assert [e.time_s for e in res.events] == [duration_s]
+    assert res.t_s.size == sample_times(duration_s).size and res.t_s[-1] == duration_s
+    assert res.phase[-1] == "heel_rise" and set(res.phase[:-1]) == {"foot_flat"}
+    assert res.velocities_rps[-1, model.segment_names.index(model.foot_contact.segment)] == 0.0  # after the reset

@@ -51,6 +51,16 @@ def cross(model, transition, eq, y_end, *, time_s: float, from_phase: str, event
     return None, new_eq, reset(transition, eq, new_eq, y_end)
 
 
+def run_ends_at(switch_time_s: float, t_samples: np.ndarray) -> bool:
+    """Whether a transition at ``switch_time_s`` (s) ends the run: only when no sample is left for the next phase.
+
+    The one rule both integrators follow: a sample at a switch's instant is the next phase's (after the reset),
+    so a switch on the last sample still gives the next phase that sample, and the run ends after the switch only
+    when it lies past ``t_samples[-1]``.
+    """
+    return switch_time_s > t_samples[-1]
+
+
 def integrator_for(method: str) -> Integrator:
     """``"cvodes"`` -> the compiled CVODES path; any other name -> ``solve_ivp`` with that method."""
     if method == "cvodes":

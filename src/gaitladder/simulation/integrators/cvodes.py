@@ -19,7 +19,7 @@ from gaitladder.dynamics.lagrange import PhaseEquations
 from gaitladder.model.events import landmark_at
 from gaitladder.simulation.codegen import native
 from gaitladder.simulation.events import switching_expression
-from gaitladder.simulation.integrators import cross
+from gaitladder.simulation.integrators import cross, run_ends_at
 from gaitladder.simulation.result import (SAMPLE_INTERVAL_S, STATUS_FAILED, STATUS_FINISHED, Piece, Run)
 
 
@@ -66,7 +66,7 @@ def run(model, eq, y0, moments, t_samples, *, follow, rtol, atol, method="cvodes
         if stuck is not None:
             return Run(tuple(pieces), tuple(events), STATUS_FAILED, stuck)
         eq, current, t0 = new_eq, transition.to_phase, t_switch
-        if t_switch > t_samples[-1]:
+        if run_ends_at(t_switch, t_samples):
             break
     return Run(tuple(pieces), tuple(events), STATUS_FINISHED, "the end of the duration was reached")
 

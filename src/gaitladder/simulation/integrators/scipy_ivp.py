@@ -5,7 +5,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from gaitladder.simulation.events import switching_function
-from gaitladder.simulation.integrators import cross
+from gaitladder.simulation.integrators import cross, run_ends_at
 from gaitladder.simulation.result import STATUS_FAILED, STATUS_FINISHED, Piece, Run
 
 
@@ -41,8 +41,8 @@ def run(model, eq, y0, moments, t_samples, *, follow, rtol, atol, method) -> Run
                             rtol=rtol, atol=atol, dense_output=True, events=[ev] if ev else None)
             t_end = float(sol.t[-1])
             tt = t_samples[(t_samples >= t0) & (t_samples <= t_end)]
-            if t_end < duration_s and tt.size and tt[-1] >= t_end:
-                tt = tt[:-1]
+            if (t_end < duration_s or sol.status == 1) and tt.size and tt[-1] >= t_end:
+                tt = tt[:-1]  # the sample at a switch (or a failure) is not this phase's: see run_ends_at
             ok = tt.size and sol.sol is not None and sol.t.size > 1
             states = sol.sol(tt).T if ok else np.empty((0, y0.size))
             pieces.append(Piece(eq, tt[:states.shape[0]], states, None))
@@ -56,6 +56,6 @@ def run(model, eq, y0, moments, t_samples, *, follow, rtol, atol, method) -> Run
         if stuck is not None:
             return Run(tuple(pieces), tuple(events), STATUS_FAILED, stuck)
         eq, current, t0 = new_eq, transition.to_phase, t_switch
-        if t_switch >= duration_s:
+        if run_ends_at(t_switch, t_samples):
             break
     return Run(tuple(pieces), tuple(events), STATUS_FINISHED, "the end of the duration was reached")
