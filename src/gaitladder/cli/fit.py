@@ -1,48 +1,13 @@
-"""``gaitladder fit``: fit a model's initial state and moment nodes to the reference; the fit options ``reproduce`` shares."""
+"""``gaitladder fit``: fit a model's initial state and moment nodes to the reference; reading the fit options ``reproduce`` shares."""
 from __future__ import annotations
 
 import argparse
 
-from gaitladder.cli.registry import (DEFAULT_NODES, EXIT_NOT_CONVERGED, EXIT_OK, Ui, add_model_argument,
-                                     add_out_argument, add_subject_arguments, add_timing_argument, bounded,
-                                     check_phase, node_count, stride_seconds, subcommand,
-                                     subject)
+from gaitladder.cli.options import add_fit_options, add_nodes_option
+from gaitladder.cli.registry import (EXIT_NOT_CONVERGED, EXIT_OK, Ui, add_model_argument, add_out_argument, bounded,
+                                     check_phase, subcommand, subject)
 from gaitladder.errors import InputError
 from gaitladder.storage import limits
-
-
-def _method(text: str) -> str:
-    names = {"default": "collocation", "collocation": "collocation", "shooting": "shooting"}
-    if text not in names:
-        raise argparse.ArgumentTypeError(f"unknown method {text!r}; choose default (collocation) or shooting")
-    return names[text]
-
-
-def add_fit_options(p, *, starts_default: int) -> None:
-    """The options ``fit`` and ``reproduce`` share: method, seed, starts, timing, weighting, reference, subject."""
-    p.add_argument("--method", type=_method, default="collocation",
-                   help="default: direct collocation (implicit dynamics); shooting: single shooting")
-    p.add_argument("--seed", type=bounded(limits.SEED, option="--seed"), default=0,
-                   help="seed of the multi-start (default 0)")
-    p.add_argument("--starts", type=bounded(limits.STARTS, option="--starts"), default=starts_default,
-                   help=f"trial points of the global stage, scored by forward simulation; the local solver "
-                        f"starts from the best ({limits.STARTS.text()}; default {starts_default})")
-    p.add_argument("--max-iter", type=bounded(limits.MAX_ITER, option="--max-iter"), default=None, metavar="N",
-                   help="IPOPT iteration limit of each local solve (default 3000); a fit that stops at it has "
-                        "not converged (exit code 3)")
-    add_timing_argument(p, default=None,
-                        help="paper: single support onto 0.36 s (the default for Winter's or a plain table); "
-                             "natural: the stride's own seconds (the default for a gait trial)")
-    p.add_argument("--weighting", choices=("uniform", "progressive"), default="uniform",
-                   help="progressive: later tracking errors weigh more (the paper's suggestion)")
-    p.add_argument("--reference", metavar="FILE",
-                   help="your own gait table or gait trial (CSV, see the README; 'gaitladder trial' makes one) "
-                        "instead of Winter's 1991 data; a trial's mass and height are the defaults of "
-                        "--mass/--height")
-    p.add_argument("--stride-time", type=stride_seconds, metavar="S",
-                   help="stride duration of --reference, s, 0.3-3 (default: a '# stride_time_s = ...' line in the "
-                        "file, else Winter's 1.1396 s)")
-    add_subject_arguments(p)
 
 
 def load_table(args):
@@ -106,8 +71,7 @@ def _fit_arguments(p):
     p.add_argument("--moment-weight", type=bounded(limits.MOMENT_WEIGHT, option="--moment-weight"), metavar="W",
                    help="weight of the pull towards the reference moments, "
                         f"{limits.MOMENT_WEIGHT.text()} (default: the swept per-model value)")
-    p.add_argument("--nodes", type=node_count, default=DEFAULT_NODES, metavar="K",
-                   help=f"moment nodes per joint, {limits.MOMENT_NODES.text()} (default {DEFAULT_NODES})")
+    add_nodes_option(p)
     p.add_argument("--phase", help="hold one phase throughout (e.g. foot_flat: the heel never rises)")
     add_out_argument(p, kind="dir", help="output directory: trajectory.csv, reference.csv, moments.csv, "
                                          "initial_state.json, fit.json (a fit that does not converge never "

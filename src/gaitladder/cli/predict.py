@@ -1,9 +1,9 @@
 """``gaitladder predict``: the effort-minimising gait of a model at a given speed, nothing tracked; ablations by prediction."""
 from __future__ import annotations
 
-from gaitladder.cli.registry import (DEFAULT_NODES, EXIT_NOT_CONVERGED, EXIT_OK, Ui, add_model_argument,
-                                     add_out_argument, add_subject_arguments, bounded, build_subject_model,
-                                     node_count, stride_seconds, subcommand, subject)
+from gaitladder.cli.options import DEFAULT_MAX_ITER, add_max_iter_option, add_nodes_option, add_stride_time_option
+from gaitladder.cli.registry import (EXIT_NOT_CONVERGED, EXIT_OK, Ui, add_model_argument, add_out_argument,
+                                     add_subject_arguments, bounded, build_subject_model, subcommand, subject)
 from gaitladder.errors import InputError
 from gaitladder.storage import limits
 
@@ -15,9 +15,9 @@ def _predict_arguments(p):
     p.add_argument("--speed", type=bounded(limits.WALKING_SPEED_MPS, option="--speed"), required=True,
                    metavar="M_S", help=f"mean horizontal speed of the centre of mass, m/s, "
                                        f"{limits.WALKING_SPEED_MPS.text()}")
-    p.add_argument("--stride-time", type=stride_seconds, metavar="S",
-                   help="stride duration, s, 0.3-3 (default Winter's 1.1396 s); the single-support window of "
-                        "Models 1-5 is 40 %% of it, the half stride of Model 6 50 %%")
+    add_stride_time_option(p, default_said="default Winter's 1.1396 s",
+                           more="; the single-support window of Models 1-5 is 40 %% of it, the half stride of "
+                                "Model 6 50 %%")
     p.add_argument("--without", choices=MECHANISM_NAMES, metavar="MECHANISM",
                    help="predict the model without one mechanism: heel_rise (feet held flat), knees (locked "
                         "straight), swing_ankle (locked at neutral)")
@@ -26,11 +26,8 @@ def _predict_arguments(p):
                         "table DIR/mechanisms.csv, .md")
     p.add_argument("--start", choices=("fit", "winter"), default="fit",
                    help="initial guess: a tracking fit of Winter's data (default) or Winter's data itself")
-    p.add_argument("--nodes", type=node_count, default=DEFAULT_NODES, metavar="K",
-                   help=f"moment nodes per joint, {limits.MOMENT_NODES.text()} (default {DEFAULT_NODES})")
-    p.add_argument("--max-iter", type=bounded(limits.MAX_ITER, option="--max-iter"), default=3000, metavar="N",
-                   help="IPOPT iteration limit (default 3000); a prediction that stops at it has not converged "
-                        "(exit code 3)")
+    add_nodes_option(p)
+    add_max_iter_option(p, default=DEFAULT_MAX_ITER, result="prediction")
     add_subject_arguments(p)
     add_out_argument(p, kind="dir", help="output directory: the fit files (trajectory.csv, reference.csv, "
                                          "moments.csv, initial_state.json, fit.json) and predict.json; one that "

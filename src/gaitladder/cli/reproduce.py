@@ -1,7 +1,8 @@
 """``gaitladder reproduce``: fit Models 1-5 and write the paper's Table 1, Figures 3-5, the mechanisms and the findings."""
 from __future__ import annotations
 
-from gaitladder.cli.fit import add_fit_options, load_table, timing_and_subject
+from gaitladder.cli.fit import load_table, timing_and_subject
+from gaitladder.cli.options import add_fit_options
 from gaitladder.cli.registry import EXIT_NOT_CONVERGED, EXIT_OK, Ui, add_out_argument, model_list, subcommand
 
 

@@ -2,8 +2,9 @@
 from __future__ import annotations
 
 from gaitladder.cli.registry import (DEFAULT_DURATION_S, DEFAULT_NODES, EXIT_OK, Ui, add_out_argument,
-                                     add_subject_arguments, build_subject_model, check_phase, load_fit, model_number,
-                                     node_count, positive_seconds, subcommand, subject)
+                                     add_subject_arguments, add_timing_argument, build_subject_model, check_phase,
+                                     load_fit, model_number, node_count, positive_seconds, subcommand,
+                                     subject)
 from gaitladder.errors import InputError
 
 
@@ -25,8 +26,7 @@ def _simulate_arguments(p):
     p.add_argument("--nodes", type=node_count, metavar="K",
                    help=f"moment nodes per joint, 4-201 (with --zero-moments, default {DEFAULT_NODES}; "
                         "with --moments, the count the file must have)")
-    p.add_argument("--timing", choices=("paper", "natural"),
-                   help="timing of the default initial state's reference (default paper)")
+    add_timing_argument(p, default=None, help="timing of the default initial state's reference (default paper)")
     add_subject_arguments(p)
     add_out_argument(p, kind="dir", help="output directory: trajectory.csv and summary.json")
 
