@@ -151,6 +151,25 @@ def test_mixed_timings_are_refused(fits):
         figures.build_figure5({1: natural, 2: fits[2]})
 
 
+@pytest.mark.parametrize("build, size_in, n_axes", [
+    (figures.build_figure4, (3 * 4.0, 2 * 2.7 + 1.5), 6),  # stance and (Model 5's) swing rows of three joints
+    (figures.build_figure5, (11.0, 4.6), 2),
+])
+def test_figures_4_and_5_layout_and_heel_rise_markers(fits, build, size_in, n_axes):
+    """The shared set-up: the figure's size per panel, the timing in the title, one marker per heel rise on its line."""
+    fig = build(fits)
+    assert tuple(fig.get_size_inches()) == pytest.approx(size_in) and len(fig.axes) == n_axes
+    assert figures.timing_note(fits[1][1]) in fig._suptitle.get_text()
+    t_hr = fits[4][0].heel_rise_time_s()
+    for ax in (a for a in fig.axes if not a.get_title().startswith("swing")):  # Model 4 has no swing leg
+        line = _model_line(ax, 4)
+        marks = [ln for ln in ax.get_lines() if ln.get_marker() == "^" and ln.get_color() == line.get_color()]
+        assert len(marks) == 1 and marks[0].get_xdata()[0] == t_hr
+        assert marks[0].get_ydata()[0] == pytest.approx(np.interp(t_hr, line.get_xdata(), line.get_ydata()))
+    texts = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert texts[:5] == [figures.model_label(n) for n in (1, 2, 3, 4, 5)] and texts[-1] == "heel rise"
+
+
 def test_figures_use_no_pyplot_and_physics_imports_no_matplotlib():
     code = ("import sys, gaitladder.simulation.simulator, gaitladder.reference.gait_table, gaitladder.dynamics.lagrange, gaitladder.fitting.collocation;"
             "assert 'matplotlib' not in sys.modules, 'physics imported matplotlib';"

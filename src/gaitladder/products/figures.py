@@ -123,9 +123,12 @@ def _percent_axis(ax, reference, *, label: bool):
     return sec
 
 
-def _heel_rise_marker(ax, result, y, colour):
+def _model_line(ax, number, result, y):
+    """Model ``number``'s curve ``y`` (N,) over ``result.t_s`` in its colour, a triangle where its heel rises."""
+    colour = model_colour(number)
+    ax.plot(result.t_s, y, color=colour, lw=1.4, zorder=2)
     t_hr = result.heel_rise_time_s()
-    if t_hr is not None and y is not None:
+    if t_hr is not None:
         ax.plot([t_hr], [np.interp(t_hr, result.t_s, y)], marker="^", ms=6, color=colour, mec="black",
                 mew=0.5, ls="none", zorder=4)
 
@@ -159,15 +162,17 @@ def _finish_axes(ax, *, title, ylabel, reference, xlabel=True):
     _percent_axis(ax, reference, label=True)
 
 
-def _legend(fig, numbers, *, sd_shown: bool, extra=(), heel_rise: bool = True, reference=None):
-    handles = [Line2D([], [], color=model_colour(n), lw=1.8, label=model_label(n)) for n in numbers]
-    name = "Winter" if reference is None else _ref_name(reference)
+def _legend(fig, items, *, sd_shown: bool, extra=()):
+    """The figure's legend below its panels: the models of ``items``, the reference (its SD band, if shown), heel rise."""
+    reference = items[0][2]
+    handles = [Line2D([], [], color=model_colour(n), lw=1.8, label=model_label(n)) for n, _, _ in items]
+    name = _ref_name(reference)
     handles.append(Line2D([], [], color=REFERENCE_COLOUR, lw=1.6,
                           label="Winter (1991) mean" if name == "Winter" else f"{name} (reference)"))
     if sd_shown:
         handles.append(Patch(color=SD_COLOUR, label=f"{name} ±1 SD (only where known)"))
     handles += list(extra)
-    if heel_rise:
+    if _any_heel_rise(items):
         handles.append(Line2D([], [], marker="^", color="0.4", mec="black", mew=0.5, ls="none", label="heel rise"))
     fig.legend(handles=handles, loc="outside lower center", ncol=min(len(handles), 4), fontsize=8.5,
                frameon=False)
@@ -177,13 +182,21 @@ def _any_heel_rise(items) -> bool:
     return any(result.heel_rise_time_s() is not None for _, result, _ in items)
 
 
-def _grid(fig, rows, *, ncols):
+def _panel_figure(rows, *, title_lines, fontsize: float, panel_in, margin_in: float, dpi: float):
+    """A figure with a panel (axes) per key of ``rows`` (a list of rows of keys) and its suptitle; ``(fig, axes)``.
+
+    ``panel_in`` (width, height) of a panel and ``margin_in`` of the titles and legend, inches:
+    the figure is as wide as its longest row and as tall as its rows plus the margin.
+    """
+    ncols = max(len(r) for r in rows)
+    fig = Figure(layout="constrained", figsize=(panel_in[0] * ncols, panel_in[1] * len(rows) + margin_in), dpi=dpi)
+    fig.suptitle("\n".join(title_lines), fontsize=fontsize)
     gs = fig.add_gridspec(len(rows), ncols)
     axes = {}
     for r, row in enumerate(rows):
         for c, key in enumerate(row):
             axes[key] = fig.add_subplot(gs[r, c])
-    return axes
+    return fig, axes
 
 
 def save_figure(fig: Figure, out_path) -> Path:
@@ -265,11 +278,9 @@ def build_figure3(fits: Mapping, *, dpi: float = 110) -> Figure:
         row = [("joint", leg, j) for j in joints if any(_joint_deg(it[1], leg, j) is not None for it in items)]
         if row:
             rows.append(row)
-    ncols = max(len(r) for r in rows)
-    height = 2.55 * len(rows) + 1.3
-    fig = Figure(layout="constrained", figsize=(3.6 * ncols, height), dpi=dpi)
-    fig.suptitle("Figure 3 — segment and joint angles over single support\n" + timing_note(ref0), fontsize=10.5)
-    axes = _grid(fig, rows, ncols=ncols)
+    fig, axes = _panel_figure(rows, title_lines=("Figure 3 — segment and joint angles over single support",
+                                                 timing_note(ref0)),
+                              fontsize=10.5, panel_in=(3.6, 2.55), margin_in=1.3, dpi=dpi)
     sd_shown = False
     leg_ref_shown = False
     for key, ax in axes.items():
@@ -280,9 +291,7 @@ def build_figure3(fits: Mapping, *, dpi: float = 110) -> Figure:
                                                        _has(result, "stance_leg") else None)
                 if seg is None:
                     continue
-                y = _segment_deg(result, seg)
-                ax.plot(result.t_s, y, color=model_colour(number), lw=1.4, zorder=2)
-                _heel_rise_marker(ax, result, y, model_colour(number))
+                _model_line(ax, number, result, _segment_deg(result, seg))
             owner = next((ref for _, _, ref in items if _has(ref, name)), None)
             if name == "hat":
                 # The paper's reference HAT is vertical by assumption: Winter gives no trunk angle. A trial's
@@ -314,10 +323,8 @@ def build_figure3(fits: Mapping, *, dpi: float = 110) -> Figure:
         else:
             for number, result, _ in items:
                 y = _joint_deg(result, leg, name)
-                if y is None:
-                    continue
-                ax.plot(result.t_s, y, color=model_colour(number), lw=1.4, zorder=2)
-                _heel_rise_marker(ax, result, y, model_colour(number))
+                if y is not None:
+                    _model_line(ax, number, result, y)
             ref = ref0
             key_name = f"{leg}_{name}"
             _reference_line(ax, ref.t_s, ref.joint_angles_deg[key_name], ref.joint_angle_sd_deg.get(key_name))
@@ -326,8 +333,7 @@ def build_figure3(fits: Mapping, *, dpi: float = 110) -> Figure:
                          reference=ref0)
     extra = [Line2D([], [], color=REFERENCE_COLOUR, ls="--", lw=1.6,
                     label=f"{_ref_name(ref0)} ankle–hip line (M1 leg)")] if leg_ref_shown else []
-    _legend(fig, [n for n, _, _ in items], sd_shown=sd_shown, extra=extra, heel_rise=_any_heel_rise(items),
-            reference=ref0)
+    _legend(fig, items, sd_shown=sd_shown, extra=extra)
     return fig
 
 
@@ -364,26 +370,21 @@ def build_figure4(fits: Mapping, *, dpi: float = 110) -> Figure:
         row = [j for j in joints if any(j in r.model.moment_joints for _, r, _ in items)]
         if row:
             rows.append(row)
-    ncols = max(len(r) for r in rows)
-    height = 2.7 * len(rows) + 1.5
-    fig = Figure(layout="constrained", figsize=(4.0 * ncols, height), dpi=dpi)
-    fig.suptitle("Figure 4 — joint moments over single support\n" + timing_note(ref0) + "\n" + MOMENT_NOTE,
-                 fontsize=9.5)
-    axes = _grid(fig, rows, ncols=ncols)
+    fig, axes = _panel_figure(rows, title_lines=("Figure 4 — joint moments over single support", timing_note(ref0),
+                                                 MOMENT_NOTE),
+                              fontsize=9.5, panel_in=(4.0, 2.7), margin_in=1.5, dpi=dpi)
     for joint, ax in axes.items():
         for number, result, _ in items:
             if joint not in result.model.moment_joints:
                 continue
-            y = result.moments_nm[:, result.model.moment_joints.index(joint)]
-            ax.plot(result.t_s, y, color=model_colour(number), lw=1.4, zorder=2)
-            _heel_rise_marker(ax, result, y, model_colour(number))
+            _model_line(ax, number, result, result.moments_nm[:, result.model.moment_joints.index(joint)])
         owner = next((ref for _, _, ref in items if joint in ref.model.moment_joints), None)
         if owner is not None:
             y = owner.moments_nm[:, owner.model.moment_joints.index(joint)]
             if np.any(np.isfinite(y)):
                 _reference_line(ax, owner.t_s, y, None)
         _finish_axes(ax, title=joint.replace("_", " ") + " moment", ylabel=MOMENT_AXIS_LABEL, reference=ref0)
-    _legend(fig, [n for n, _, _ in items], sd_shown=False, heel_rise=_any_heel_rise(items), reference=ref0)
+    _legend(fig, items, sd_shown=False)
     return fig
 
 
@@ -412,17 +413,14 @@ def build_figure5(fits: Mapping, *, dpi: float = 110) -> Figure:
     """
     items = _check_fits(fits)
     ref0 = items[0][2]
-    height = 4.6
-    fig = Figure(layout="constrained", figsize=(11.0, height), dpi=dpi)
-    fig.suptitle("Figure 5 — ground reaction force over single support\n" + timing_note(ref0), fontsize=10)
-    axes = _grid(fig, [["vertical", "horizontal"]], ncols=2)
+    fig, axes = _panel_figure([["vertical", "horizontal"]],
+                              title_lines=("Figure 5 — ground reaction force over single support", timing_note(ref0)),
+                              fontsize=10, panel_in=(5.5, 4.6), margin_in=0.0, dpi=dpi)
     sd_shown = False
     for component, ax in axes.items():
         col = 1 if component == "vertical" else 0
         for number, result, _ in items:
-            y = result.grf_n[:, col] / result.body_weight_n * 100.0
-            ax.plot(result.t_s, y, color=model_colour(number), lw=1.4, zorder=2)
-            _heel_rise_marker(ax, result, y, model_colour(number))
+            _model_line(ax, number, result, result.grf_n[:, col] / result.body_weight_n * 100.0)
         y_ref = ref0.grf_bw_pct[:, col]
         if np.any(np.isfinite(y_ref)):
             sd = ref0.grf_y_sd_bw_pct if component == "vertical" else None
@@ -430,7 +428,7 @@ def build_figure5(fits: Mapping, *, dpi: float = 110) -> Figure:
             sd_shown |= sd is not None and bool(np.any(np.isfinite(sd)))
         title = "vertical GRF (+ up)" if component == "vertical" else "horizontal GRF (+ forward)"
         _finish_axes(ax, title=title, ylabel=f"{component} GRF (% body weight)", reference=ref0)
-    _legend(fig, [n for n, _, _ in items], sd_shown=sd_shown, heel_rise=_any_heel_rise(items), reference=ref0)
+    _legend(fig, items, sd_shown=sd_shown)
     return fig
 
 
