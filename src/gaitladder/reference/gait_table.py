@@ -41,7 +41,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from importlib import resources
-import csv
 import math
 from pathlib import Path
 
@@ -51,6 +50,7 @@ from scipy.interpolate import CubicSpline
 from gaitladder.conventions import DEG_PER_RAD, GRAVITY_MPS2, segment_angles_from_joint_angles, winter_moment_to_model
 from gaitladder.errors import GaitTableError
 from gaitladder.model.description import ModelDescription
+from gaitladder.storage.tables import check_unique_columns, csv_rows, number_columns, strictly_increasing
 
 WINTER_STRIDE_TIME_S = 1.1396
 """Winter's (1991) natural-cadence stride duration, s."""
@@ -262,13 +262,12 @@ def _stride_time_comment(lines, path) -> float | None:
 
 def parse_gait_table(lines, *, source: str, stride_time_s: float) -> GaitTable:
     """Parse and validate CSV lines of a gait table. Raises GaitTableError naming the problem."""
-    rows = list(csv.reader(line for line in lines if line.strip() and not line.startswith("#")))
+    name = f"reference {source}"
+    rows = csv_rows(lines)
     if not rows:
         raise GaitTableError(f"reference {source} is empty; give a CSV with columns {', '.join(REQUIRED_COLUMNS)}")
-    header = [h.strip() for h in rows[0]]
-    dupes = sorted({h for h in header if header.count(h) > 1})
-    if dupes:
-        raise GaitTableError(f"reference {source} has duplicate column(s) {', '.join(dupes)}; give each column once")
+    header = rows[0][1]
+    check_unique_columns(header, name=name, error=GaitTableError)
     missing = [c for c in REQUIRED_COLUMNS if c not in header]
     if missing:
         raise GaitTableError(f"reference {source} lacks column(s) {', '.join(missing)}; "
@@ -277,22 +276,7 @@ def parse_gait_table(lines, *, source: str, stride_time_s: float) -> GaitTable:
     if unknown:
         raise GaitTableError(f"reference {source} has unknown column(s) {', '.join(unknown)}; "
                              f"use only {', '.join(REQUIRED_COLUMNS + OPTIONAL_COLUMNS)}")
-    data = {h: [] for h in header}
-    for i, row in enumerate(rows[1:], start=2):
-        if len(row) != len(header):
-            raise GaitTableError(f"reference {source} line {i} has {len(row)} fields, the header has {len(header)}; "
-                                 "give one value per column")
-        for h, v in zip(header, row):
-            v = v.strip()
-            try:
-                data[h].append(float(v) if v else math.nan)
-            except ValueError:
-                raise GaitTableError(f"reference {source} line {i}: {h} = {v!r} is not a number; "
-                                     "give numbers (empty for unknown)") from None
-            bound = _column_range(h)
-            if bound is not None and math.isfinite(data[h][-1]):  # NaN (unknown) is judged per column below
-                bound.check(data[h][-1], where=f"reference {source} line {i}: {h}: ")
-    cols = {h: np.asarray(v, dtype=float) for h, v in data.items()}
+    cols = number_columns(rows[1:], header, name=name, error=GaitTableError, range_of=_column_range)
     _validate(cols, source, stride_time_s)
     return GaitTable(source=source, columns=cols, stride_time_s=float(stride_time_s),
                      header=_trial_header(lines, source))
@@ -318,7 +302,7 @@ def _validate(cols, source, stride_time_s):
     pct = cols["percent_stride"]
     if pct.size < 10:
         raise GaitTableError(f"reference {source} has {pct.size} rows; give at least 10 samples over the stride")
-    if not np.all(np.isfinite(pct)) or np.any(np.diff(pct) <= 0):
+    if not strictly_increasing(pct):
         raise GaitTableError(f"reference {source}: percent_stride must increase strictly; give one finite value per row")
     if pct[0] > 0.0 + 1e-9 or pct[-1] < 100.0 - 1e-9 or pct[-1] > 100.0 + 1e-9:
         raise GaitTableError(f"reference {source}: percent_stride must run from 0 to 100 "

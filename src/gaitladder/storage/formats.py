@@ -50,6 +50,8 @@ from gaitladder.conventions import DEG_PER_RAD
 from gaitladder.errors import InputError as UserError
 from gaitladder.storage import limits
 from gaitladder.storage.atomic import atomic_write_dir, atomic_write_text
+from gaitladder.storage.tables import (check_field_count, check_unique_columns, csv_rows, number_columns,
+                                       strictly_increasing)
 from gaitladder.storage.versions import versions
 from gaitladder.model.description import ModelDescription
 
@@ -83,16 +85,6 @@ def _read_text(path, what: str) -> str:
         raise UserError(f"{what} {path} is not a text file; give a UTF-8 CSV/JSON file") from None
     except OSError as exc:
         raise UserError(f"cannot read {what} {path}: {exc.strerror or exc}; check the path") from None
-
-
-def _csv_rows(text: str):
-    """(line number, fields) of the non-blank, non-comment lines of a CSV text."""
-    out = []
-    for lineno, line in enumerate(text.splitlines(), start=1):
-        if not line.strip() or line.lstrip().startswith("#"):
-            continue
-        out.append((lineno, [f.strip() for f in next(csv.reader([line]))]))
-    return out
 
 
 def _fmt(value) -> str:
@@ -160,15 +152,13 @@ def read_moments_csv(path, model: ModelDescription, *, duration_s: float,
     what = "moments file"
     if not (isinstance(duration_s, (int, float)) and math.isfinite(duration_s) and duration_s > 0):
         raise UserError(f"duration must be a number > 0 s, got {duration_s!r}; give the duration in s, e.g. 0.36")
-    rows = _csv_rows(_read_text(path, what))
+    rows = csv_rows(_read_text(path, what).splitlines())
     expected = moment_columns(model)
     needed = ("t_s",) + expected
     if not rows:
         raise UserError(f"{what} {path} is empty; give the header {','.join(needed)} and one row per node")
     _, header = rows[0]
-    dupes = sorted({h for h in header if header.count(h) > 1})
-    if dupes:
-        raise UserError(f"{what} {path} has duplicate column(s) {', '.join(dupes)}; give each column once")
+    check_unique_columns(header, name=f"{what} {path}", error=UserError)
     missing = [c for c in needed if c not in header]
     if missing:
         raise UserError(f"{what} {path} lacks column(s) {', '.join(missing)}; "
@@ -179,9 +169,7 @@ def read_moments_csv(path, model: ModelDescription, *, duration_s: float,
                         f"give exactly {', '.join(needed)}")
     values = np.empty((len(rows) - 1, len(header)))
     for r, (lineno, fields) in enumerate(rows[1:]):
-        if len(fields) != len(header):
-            raise UserError(f"{what} {path} line {lineno} has {len(fields)} fields but the header has "
-                            f"{len(header)}; give one value per column")
+        check_field_count(lineno, fields, header, name=f"{what} {path}", error=UserError)
         for c, (name, text) in enumerate(zip(header, fields)):
             try:
                 v = float(text)
@@ -447,36 +435,20 @@ def read_trajectory_csv(path) -> Trajectory:
         length, a value that is not a number, or ``t_s`` not increasing.
     """
     what = "trajectory file"
-    rows = _csv_rows(_read_text(path, what))
+    rows = csv_rows(_read_text(path, what).splitlines())
     if not rows:
         raise UserError(f"{what} {path} is empty; give a trajectory.csv written by gaitladder")
     _, header = rows[0]
     for c in ("t_s", "phase"):
         if c not in header:
             raise UserError(f"{what} {path} has no {c} column; give a trajectory.csv written by gaitladder")
-    dupes = sorted({h for h in header if header.count(h) > 1})
-    if dupes:
-        raise UserError(f"{what} {path} has duplicate column(s) {', '.join(dupes)}; give each column once")
-    numeric = [c for c in header if c != "phase"]
-    data = {c: [] for c in numeric}
-    phase = []
+    name = f"{what} {path}"
+    check_unique_columns(header, name=name, error=UserError)
+    cols = number_columns(rows[1:], header, name=name, error=UserError, skip=("phase",))
     ip = header.index("phase")
-    for lineno, fields in rows[1:]:
-        if len(fields) != len(header):
-            raise UserError(f"{what} {path} line {lineno} has {len(fields)} fields but the header has "
-                            f"{len(header)}; give one value per column")
-        for c, text in zip(header, fields):
-            if c == "phase":
-                continue
-            try:
-                data[c].append(float(text) if text else math.nan)
-            except ValueError:
-                raise UserError(f"{what} {path} line {lineno}: {c} = {text!r} is not a number; "
-                                "give numbers (empty for unknown)") from None
-        phase.append(fields[ip])
-    cols = {c: np.asarray(v, dtype=float) for c, v in data.items()}
+    phase = [fields[ip] for _, fields in rows[1:]]
     t = cols["t_s"]
-    if t.size == 0 or not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
+    if t.size == 0 or not strictly_increasing(t):
         raise UserError(f"{what} {path}: t_s must be finite and strictly increasing, with at least one row; "
                         "give a trajectory.csv written by gaitladder")
     return Trajectory(source=str(path), columns=cols, phase=tuple(phase))
