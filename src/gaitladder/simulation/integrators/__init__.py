@@ -1,11 +1,11 @@
 """The integrators behind :func:`gaitladder.simulation.simulate`, one module each, all with the :class:`Integrator` signature."""
 from __future__ import annotations
 
-from typing import Protocol
+from typing import Callable, Protocol
 
 import numpy as np
 
-from gaitladder.simulation.result import Run
+from gaitladder.simulation.result import STATUS_FAILED, STATUS_FINISHED, Run
 
 
 class Integrator(Protocol):
@@ -59,6 +59,42 @@ def run_ends_at(switch_time_s: float, t_samples: np.ndarray) -> bool:
     when it lies past ``t_samples[-1]``.
     """
     return switch_time_s > t_samples[-1]
+
+
+PhaseRun = Callable[..., tuple]
+"""``phase_run(eq, transition, t0, y0) -> (piece, switch, failure)``: one phase integrated from ``(t0, y0)``.
+
+``piece``: the phase's :class:`Piece` (its samples at and after ``t0``, before the switch), or None;
+``switch``: ``(time_s, state)`` where ``transition``'s event fires (None: the duration ended first or there
+is no transition); ``failure``: None, or why the integration failed (then ``switch`` is None).
+"""
+
+
+def run_phases(model, eq, y0, t_samples: np.ndarray, *, follow: bool, phase_run: PhaseRun) -> Run:
+    """Phase after phase from ``y0`` of ``eq``'s phase at ``t_samples[0]``: the loop every integrator shares.
+
+    ``phase_run`` (:data:`PhaseRun`) integrates one phase; here each switch is recorded and crossed
+    (:func:`cross`), and the run ends as :func:`run_ends_at` says, on a failure, or on transitions that chatter.
+    """
+    pieces, events = [], []
+    t0, current = float(t_samples[0]), eq.phase
+    while True:
+        transition = model.transition_from(current) if follow else None
+        piece, switch, failure = phase_run(eq, transition, t0, y0)
+        if piece is not None:
+            pieces.append(piece)
+        if failure is not None:
+            return Run(tuple(pieces), tuple(events), STATUS_FAILED, failure)
+        if switch is None:
+            break
+        t_switch, y_end = switch
+        stuck, eq, y0 = cross(model, transition, eq, y_end, time_s=t_switch, from_phase=current, events=events)
+        if stuck is not None:
+            return Run(tuple(pieces), tuple(events), STATUS_FAILED, stuck)
+        current, t0 = transition.to_phase, t_switch
+        if run_ends_at(t_switch, t_samples):
+            break
+    return Run(tuple(pieces), tuple(events), STATUS_FINISHED, "the end of the duration was reached")
 
 
 def integrator_for(method: str) -> Integrator:

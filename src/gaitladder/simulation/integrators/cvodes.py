@@ -19,8 +19,8 @@ from gaitladder.dynamics.lagrange import PhaseEquations
 from gaitladder.model.events import landmark_at
 from gaitladder.simulation.codegen import native
 from gaitladder.simulation.events import switching_expression
-from gaitladder.simulation.integrators import cross, run_ends_at
-from gaitladder.simulation.result import (SAMPLE_INTERVAL_S, STATUS_FAILED, STATUS_FINISHED, Piece, Run)
+from gaitladder.simulation.integrators import run_phases
+from gaitladder.simulation.result import SAMPLE_INTERVAL_S, Piece, Run
 
 
 class IntegrationFailed(RuntimeError):
@@ -39,36 +39,26 @@ def run(model, eq, y0, moments, t_samples, *, follow, rtol, atol, method="cvodes
     """
     spline = _spline_parameters(moments)
     n_nodes = moments.times_s.size
-    pieces, events = [], []
-    t0, current = 0.0, eq.phase
-    while True:
-        transition = model.transition_from(current) if follow else None
+
+    def phase_run(eq, transition, t0, y0):
         runner = _runner(eq, n_nodes, rtol, atol)
         spline_p = runner.parameters(spline, eq)
         if transition is not None and runner.sample(t0, y0, spline_p)[0] >= 0.0:
-            t_switch, y_end = t0, y0  # already at or past the switch: switch at once
-        else:
-            times, states, rows, is_sample, failure = runner.trajectory(t0, y0, spline_p, t_samples, current,
-                                                                        transition is not None)
-            k = _first_upward_crossing(rows[0]) if transition is not None else None
-            if k is not None:
-                try:
-                    t_switch, y_end = runner.locate(times, rows[0], k, states[k], spline_p, current)
-                except IntegrationFailed as exc:
-                    failure, k = str(exc), None
-            keep = is_sample if k is None else is_sample & (times < t_switch)
-            pieces.append(Piece(eq, times[keep], states[keep], rows[:, keep]))
-            if failure is not None and k is None:
-                return Run(tuple(pieces), tuple(events), STATUS_FAILED, failure)
-            if k is None:
-                break
-        stuck, new_eq, y0 = cross(model, transition, eq, y_end, time_s=t_switch, from_phase=current, events=events)
-        if stuck is not None:
-            return Run(tuple(pieces), tuple(events), STATUS_FAILED, stuck)
-        eq, current, t0 = new_eq, transition.to_phase, t_switch
-        if run_ends_at(t_switch, t_samples):
-            break
-    return Run(tuple(pieces), tuple(events), STATUS_FINISHED, "the end of the duration was reached")
+            return None, (t0, y0), None  # already at or past the switch: switch at once
+        times, states, rows, is_sample, failure = runner.trajectory(t0, y0, spline_p, t_samples, eq.phase,
+                                                                    transition is not None)
+        k = _first_upward_crossing(rows[0]) if transition is not None else None
+        switch = None
+        if k is not None:
+            try:
+                switch = runner.locate(times, rows[0], k, states[k], spline_p, eq.phase)
+            except IntegrationFailed as exc:
+                failure = str(exc)
+        keep = is_sample if switch is None else is_sample & (times < switch[0])
+        piece = Piece(eq, times[keep], states[keep], rows[:, keep])
+        return piece, switch, None if switch is not None else failure  # a switch before a failure is crossed
+
+    return run_phases(model, eq, y0, t_samples, follow=follow, phase_run=phase_run)
 
 
 def _first_upward_crossing(g):
