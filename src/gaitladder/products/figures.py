@@ -358,10 +358,12 @@ def build_figure4(fits: Mapping, *, dpi: float = 110) -> Figure:
     ----------
     fits : mapping of int to (SimulationResult, ModelReference)
     dpi : float
+        Resolution of the PNG, dots per inch.
 
     Returns
     -------
     matplotlib.figure.Figure
+        An axes per joint titled ``<joint> moment``: the stance row, and the swing row when a model has a swing leg.
     """
     items = _check_fits(fits)
     ref0 = items[0][2]
@@ -406,10 +408,12 @@ def build_figure5(fits: Mapping, *, dpi: float = 110) -> Figure:
     ----------
     fits : mapping of int to (SimulationResult, ModelReference)
     dpi : float
+        Resolution of the PNG, dots per inch.
 
     Returns
     -------
     matplotlib.figure.Figure
+        Two axes side by side: the vertical and the horizontal GRF.
     """
     items = _check_fits(fits)
     ref0 = items[0][2]
