@@ -129,7 +129,8 @@ def test_the_page_holds_settings_counts_failures_and_mechanisms(cohort, page):
     assert f"done {len(SUBJECTS) * len(MODELS)}" in text and f"failed {len(MODELS)}" in text
     assert sum(t["status"] == "failed" for t in state["tasks"].values()) == len(MODELS)
     failure = _rows(cohort[0] / "failures.csv")[0]
-    assert failure["subject_id"] == "broken" and "line 5" in failure["reason"]
+    # Line 7 of the file: Winter's line 5 after the two header lines.
+    assert failure["subject_id"] == "broken" and "line 7" in failure["reason"]
     assert f"broken 1 2 {failure['reason']}" in _table_rows(page)
     change = next(r for r in _rows(cohort[0] / "mechanisms.csv")
                   if (r["group"], r["row"], r["feature"]) == ("all", "change_model1_to_model2", "first_peak_bw_pct"))

@@ -124,7 +124,8 @@ def test_serial_run_fits_every_good_subject_and_reports_the_broken_one(serial):
         assert res.models[0].fit.model.mass_kg == SUBJECTS[sid][0]
     broken = serial["broken"]
     assert not any(m.ok for m in broken.models)
-    assert all("line 5" in m.failure and "\n" not in m.failure for m in broken.models)
+    # Line 7 of the file: Winter's line 5 after the two header lines.
+    assert all("line 7" in m.failure and "\n" not in m.failure for m in broken.models)
     # The subjects differ: a heavier subject needs a larger hip moment.
     hip = [serial[s].models[0].fit.moments.nodes_nm.__abs__().max() for s in SUBJECTS]
     assert hip == sorted(hip)
@@ -161,7 +162,7 @@ def test_cluster_run_equals_serial_and_lists_the_broken_subject(cluster_run, ser
     with open(out / "failures.csv") as fh:
         rows = list(csv.DictReader(fh))
     assert [(r["subject_id"], r["models"]) for r in rows] == [("broken", "1 2")]
-    assert "line 5" in rows[0]["reason"]
+    assert "line 7" in rows[0]["reason"]
     for sid in SUBJECTS:
         for n in MODELS:
             got = load_result(out, sid, n)
