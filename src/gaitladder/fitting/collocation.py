@@ -30,7 +30,7 @@ from gaitladder.fitting.cost import (REFERENCE_NODES, cost_weights, full_selecti
                                      reference_matrix)
 from gaitladder.fitting.guess import Guess
 from gaitladder.fitting.transcription import (EVENTS, CompiledNLP, compiled, contact_parameters, initial_from,
-                                              model_key, phase_plan, structural_options)
+                                              mapped, model_key, phase_plan, shared, structural_options)
 
 SWITCH_SPAN = 2
 """Mesh intervals a free switch time may move in before the mesh is re-split around it."""
@@ -77,8 +77,12 @@ class HermiteSimpson:
         self.S, self.m, self.K = len(self.names), len(model.moment_joints), opts.n_nodes
         self.N = opts.n_intervals
         self._blocks = []  # (name, MX symbol, lb, ub)
-        self._ref_row = _symbolic_row(lambda t: spline_basis(t, duration_s=self.T, n_nodes=REFERENCE_NODES), "ref_row")
-        self._tau_row = _symbolic_row(lambda t: bspline_design(t, duration_s=self.T, n_nodes=self.K), "tau_row")
+        # The per-point functions are the process's shared instances (transcription.shared): a new bracket's
+        # NLP then reuses their derivative functions and those of their maps.
+        self._ref_row = shared(("ref_row", float(self.T)), lambda: _symbolic_row(
+            lambda t: spline_basis(t, duration_s=self.T, n_nodes=REFERENCE_NODES), "ref_row"))
+        self._tau_row = shared(("tau_row", float(self.T), self.K), lambda: _symbolic_row(
+            lambda t: bspline_design(t, duration_s=self.T, n_nodes=self.K), "tau_row"))
         self._build()
 
     # -- parameters: the reference, cost weights, contact geometry and subject, as NLP inputs
@@ -161,8 +165,10 @@ class HermiteSimpson:
         coef = self._var("coef", (K + 2, m), -12.0, 12.0) * self.tau_scale
         self._eq(ca.mtimes(ca.DM(not_a_knot_rows(K)), coef) / self.tau_scale)
         self.coef = coef
-        cost_fn = (point_cost_function(self.model, self.opts) if self.objective is None
-                   else self.objective.point_function(self.model, self.opts))
+        cost_key = ("cost", model_key(self.plan), self.model.segment_names, tuple(self.model.moment_joints),
+                    structural_options(self.opts), None if self.objective is None else self.objective.key)
+        cost_fn = shared(cost_key, lambda: point_cost_function(self.model, self.opts) if self.objective is None
+                         else self.objective.point_function(self.model, self.opts))
         self.J = 0
         self.traj = []  # per phase: (point times, spec)
         self.states = []  # per phase: (spec, Q, QD, QDD) symbols, for an objective's own constraints
@@ -176,20 +182,24 @@ class HermiteSimpson:
             P, eq, pd = len(times), spec.eq, self.P_dyn[p]
             tau = self._columns(times, coef, self._tau_row,
                                 lambda t: bspline_design(t, duration_s=T, n_nodes=K))
-            self._eq(spec.dyn.implicit.map(P)(Q, QD, QDD, tau, ca.repmat(pd, 1, P)) / self.tau_scale)
+            key = ("implicit", spec.dyn.key)
+            implicit = shared(key, lambda: spec.dyn.implicit)
+            self._eq(mapped(key, implicit, [Q, QD, QDD, tau, pd], P)[0] / self.tau_scale)
             self._defects(eq.n, edges, Q, QD, QDD)
             if prev is not None:
                 self._link(prev, spec, Q, QD)
             if spec.end_event is not None:
-                gap = EVENTS[spec.end_event](spec).map(P)(Q, QD, QDD, ca.repmat(pd, 1, P), ca.repmat(self.P_c, 1, P))
+                key = ("event", spec.end_event, spec.dyn.key)
+                event = shared(key, lambda: EVENTS[spec.end_event](spec))
+                gap = mapped(key, event, [Q, QD, QDD, pd, self.P_c], P)[0]
                 self._ineq(gap[:, :P - 1], -np.inf, 0.0)
                 self._eq(gap[:, P - 1])
             sel, off = full_selection(self.model, eq)
             qf = ca.mtimes(ca.DM(sel), Q) + ca.repmat(ca.DM(off), 1, P)
             ref = self._columns(times, self.P_ref, self._ref_row,
                                 lambda t: spline_basis(t, duration_s=T, n_nodes=REFERENCE_NODES))
-            integrand = cost_fn.map(P)(qf, ca.mtimes(ca.DM(sel), QD), tau, ref, self._row(times),
-                                       ca.repmat(self.P_w, 1, P))
+            integrand = mapped(cost_key, cost_fn, [qf, ca.mtimes(ca.DM(sel), QD), tau, ref, self._row(times),
+                                                   self.P_w], P)[0]
             self.J = self.J + ca.mtimes(integrand, self._simpson_weights(edges).T)
             self.traj.append((times, spec))
             self.states.append((spec, Q, QD, QDD))

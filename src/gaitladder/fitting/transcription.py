@@ -214,6 +214,50 @@ def compiled(key: tuple, build: Callable[[], CompiledNLP]) -> CompiledNLP:
     return hit
 
 
+_SHARED: dict = {}
+"""Per process: the per-point SX functions of every NLP and their fixed-size maps (see :func:`mapped`)."""
+MAP_SIZES = (64, 32, 16, 8, 4, 2, 1)
+"""Column counts of the cached maps; a call over P points uses the binary decomposition of P (P <= 127 per
+size-64 map, more columns repeat it)."""
+
+
+def shared(key: tuple, build: Callable[[], ca.Function]) -> ca.Function:
+    """The process's one function of ``key`` (what determines it: structure key, options), built once.
+
+    Every NLP of the same structure must call the *same* function instances: CasADi keeps their derivative
+    functions (and those of their maps) on the instance, so a new NLP (a new switch bracket) then generates
+    no derivative of the dynamics, cost or events.
+    """
+    hit = _SHARED.get(key)
+    if hit is None:
+        hit = _SHARED[key] = build()
+    return hit
+
+
+def mapped(key: tuple, fn: ca.Function, args: list, n_columns: int) -> list:
+    """``fn.map(n_columns)(*args)`` as calls of cached maps of the fixed sizes :data:`MAP_SIZES`.
+
+    ``fn`` must be the function of ``key`` (:func:`shared`); ``args`` are MX of ``n_columns`` columns or of
+    one (the same column at every point). Returns ``fn``'s outputs, (rows, n_columns) each. The NLP is the
+    one a single ``fn.map(n_columns)`` gives, but its derivative functions are built once per map size and
+    process: ``nlpsol``'s derivatives of a map are generated for each new map instance, which made every new
+    point count (switch bracket) cost ~0.5 s of construction (Model 5).
+    """
+    sizes, left = [], n_columns
+    for size in MAP_SIZES:
+        while left >= size:
+            sizes.append(size)
+            left -= size
+    maps = [shared(("map", key, size), lambda: fn.map(size)) for size in sizes]
+    if len(maps) == 1:
+        return maps[0].call(args)
+    # One split node per input (not one slice per chunk): fewer nodes for nlpsol to differentiate.
+    offsets = [int(v) for v in np.cumsum([0] + sizes)]
+    split = [ca.horzsplit(a, offsets) if a.shape[1] == n_columns else [a] * len(sizes) for a in args]
+    outs = [f.call([s[i] for s in split]) for i, f in enumerate(maps)]
+    return [ca.horzcat(*parts) for parts in zip(*outs)]
+
+
 def structural_options(opts) -> tuple:
     """The options that shape an NLP (the weights, seed, starts and tolerances are not among them)."""
     return (opts.method, opts.n_nodes, opts.n_intervals, opts.weighting, opts.track_stance_foot)
