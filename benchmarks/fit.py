@@ -10,7 +10,10 @@ Figures printed (all wall times, medians):
    fitted before in this process), divided by the warm fit: target <= 1.2
    (the fitting stage compiles nothing per subject when the derivation offers
    the subject as parameters, ``PhaseEquations.parametric``; printed), with
-   the NLPs the fit had to build: one per switch bracket no earlier fit used;
+   the NLPs the fit had to build (one per switch bracket no earlier fit used) and
+   the seconds the fit spent constructing NLPs (``HermiteSimpson`` build and
+   ``ca.nlpsol``), and the same subject's second (warm) fit: first / own warm
+   separates construction from a new subject needing more IPOPT iterations;
 3. ``gaitladder reproduce`` in ``--reproduce-runs`` fresh processes (warm disk
    caches): target <= 6 s.
 
@@ -31,12 +34,31 @@ sys.path.insert(0, str(Path(__file__).parent))
 from _machine import machine_lines  # noqa: E402
 
 from gaitladder.dynamics.lagrange import derive  # noqa: E402
-from gaitladder.fitting import fit, transcription  # noqa: E402
+from gaitladder.fitting import collocation, fit, transcription  # noqa: E402
 from gaitladder.model.description import PAPER_SUBJECT, build_model  # noqa: E402
 from gaitladder.reference.gait_table import model_reference  # noqa: E402
 
 NEW_SUBJECTS = ((62.0, 1.66), (71.5, 1.73), (93.0, 1.88))
 """(mass kg, height m) of subjects the benchmark has not fitted before."""
+
+
+CONSTRUCTION = {"s": 0.0}
+"""Seconds spent building NLPs (transcription build + nlpsol) since the last reset."""
+
+
+def _timed(fn):
+    def wrapper(*args, **kwargs):
+        t0 = time.perf_counter()
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            CONSTRUCTION["s"] += time.perf_counter() - t0
+    return wrapper
+
+
+# Count construction without touching the library: the NLP build and the solver construction it calls.
+collocation.HermiteSimpson._build = _timed(collocation.HermiteSimpson._build)
+transcription.ipopt_solver = _timed(transcription.ipopt_solver)
 
 
 def timed_fit(model, ref, messages=None):
@@ -68,12 +90,17 @@ def new_subjects(number: int, warm_s: float, count: int) -> None:
         model = build_model(number, mass_kg=mass, height_m=height)
         ref = model_reference(model)
         before = set(transcription._CACHE)
+        CONSTRUCTION["s"] = 0.0
         t, result = timed_fit(model, ref)
-        built = [k[-1] for k in transcription._CACHE if k not in before]
+        built_s = CONSTRUCTION["s"]
+        built = [k[-2] for k in transcription._CACHE if k not in before]
+        again, _ = timed_fit(model, ref)
         eq = derive(model, model.phases[0].name)
         parametric = hasattr(eq, "parametric")
         print(f"Model {number}, new subject {mass} kg {height} m: first fit {t:.3f} s = {t / warm_s:.2f}x the warm "
-              f"fit (target <= 1.2); success {result.success}, cost {result.cost:.6g}; subject as NLP parameters: "
+              f"fit (target <= 1.2), {t / again:.2f}x its own second fit ({again:.3f} s); NLP construction in the "
+              f"first fit {built_s:.3f} s; success {result.success}, cost {result.cost:.6g}, {result.iterations} "
+              f"IPOPT iterations; subject as NLP parameters: "
               f"{'yes' if parametric else 'no (derivation binds the subject: a new NLP per subject)'}; NLPs built "
               f"in this fit: {len(built)}{' (switch brackets ' + ', '.join(map(str, built)) + ')' if built else ''}")
 

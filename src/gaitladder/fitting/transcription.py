@@ -217,16 +217,18 @@ def compiled(key: tuple, build: Callable[[], CompiledNLP]) -> CompiledNLP:
 _SHARED: dict = {}
 """Per process: the per-point SX functions of every NLP and their fixed-size maps (see :func:`mapped`)."""
 MAP_SIZES = (64, 32, 16, 8, 4, 2, 1)
-"""Column counts of the cached maps; a call over P points uses the binary decomposition of P (P <= 127 per
-size-64 map, more columns repeat it)."""
+"""Column counts of the cached maps: a call over n columns uses the binary digits of n (64 repeated beyond 127)."""
+SHARED_MAPS = True
+"""Map the per-point functions through the cached fixed-size maps (:func:`mapped`); False: one ``fn.map(n)``
+per call, the former construction (the same NLP; kept so that tests can compare the two)."""
 
 
 def shared(key: tuple, build: Callable[[], ca.Function]) -> ca.Function:
     """The process's one function of ``key`` (what determines it: structure key, options), built once.
 
-    Every NLP of the same structure must call the *same* function instances: CasADi keeps their derivative
-    functions (and those of their maps) on the instance, so a new NLP (a new switch bracket) then generates
-    no derivative of the dynamics, cost or events.
+    Every NLP of the same structure must call the *same* function instances: CasADi keeps the derivative
+    functions it generates on the instance (while a solver that uses them lives), so a new NLP (a new switch
+    bracket, a new subject's fresh phase plan) then generates no derivative of the dynamics, cost or events.
     """
     hit = _SHARED.get(key)
     if hit is None:
@@ -240,9 +242,12 @@ def mapped(key: tuple, fn: ca.Function, args: list, n_columns: int) -> list:
     ``fn`` must be the function of ``key`` (:func:`shared`); ``args`` are MX of ``n_columns`` columns or of
     one (the same column at every point). Returns ``fn``'s outputs, (rows, n_columns) each. The NLP is the
     one a single ``fn.map(n_columns)`` gives, but its derivative functions are built once per map size and
-    process: ``nlpsol``'s derivatives of a map are generated for each new map instance, which made every new
-    point count (switch bracket) cost ~0.5 s of construction (Model 5).
+    process: ``nlpsol`` generates the derivatives of each new map instance, and a new switch bracket means
+    new point counts, so with one map per count every new bracket regenerated them (about half of its
+    ``nlpsol`` construction, Model 5).
     """
+    if not SHARED_MAPS:
+        return fn.map(n_columns).call(args)
     sizes, left = [], n_columns
     for size in MAP_SIZES:
         while left >= size:
