@@ -214,8 +214,11 @@ def compiled(key: tuple, build: Callable[[], CompiledNLP]) -> CompiledNLP:
     return hit
 
 
-_SHARED: dict = {}
+_SHARED: "OrderedDict[tuple, object]" = OrderedDict()
 """Per process: the per-point SX functions of every NLP and their fixed-size maps (see :func:`mapped`)."""
+SHARED_SIZE = 1024
+"""Entries kept in :data:`_SHARED` (least recently used dropped first: a subject bound into its equations,
+``SUBJECT_AS_PARAMETERS`` off, adds its own; an NLP built earlier keeps the instances it calls)."""
 MAP_SIZES = (64, 32, 16, 8, 4, 2, 1)
 """Column counts of the cached maps: a call over n columns uses the binary digits of n (64 repeated beyond 127)."""
 SHARED_MAPS = True
@@ -233,6 +236,10 @@ def shared(key: tuple, build: Callable[[], ca.Function]) -> ca.Function:
     hit = _SHARED.get(key)
     if hit is None:
         hit = _SHARED[key] = build()
+        while len(_SHARED) > SHARED_SIZE:
+            _SHARED.popitem(last=False)
+    else:
+        _SHARED.move_to_end(key)
     return hit
 
 
