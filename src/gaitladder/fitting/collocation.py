@@ -27,7 +27,7 @@ import casadi as ca
 from gaitladder.dynamics.actuation import (bspline_design, coefficients_from_nodes, node_times, not_a_knot_rows,
                                            spline_basis)
 from gaitladder.fitting.cost import (REFERENCE_NODES, cost_weights, full_selection, point_cost_function,
-                                     reference_matrix)
+                                     reference_matrix, stance_foot)
 from gaitladder.fitting.guess import Guess
 from gaitladder.fitting.transcription import (EVENTS, CompiledNLP, compiled, contact_parameters, initial_from,
                                               mapped, model_key, phase_plan, shared, structural_options)
@@ -165,8 +165,10 @@ class HermiteSimpson:
         coef = self._var("coef", (K + 2, m), -12.0, 12.0) * self.tau_scale
         self._eq(ca.mtimes(ca.DM(not_a_knot_rows(K)), coef) / self.tau_scale)
         self.coef = coef
+        # What point_cost_function reads: the segments, joints, stance foot and the structural options.
         cost_key = ("cost", model_key(self.plan), self.model.segment_names, tuple(self.model.moment_joints),
-                    structural_options(self.opts), None if self.objective is None else self.objective.key)
+                    stance_foot(self.model), structural_options(self.opts),
+                    None if self.objective is None else self.objective.key)
         cost_fn = shared(cost_key, lambda: point_cost_function(self.model, self.opts) if self.objective is None
                          else self.objective.point_function(self.model, self.opts))
         self.J = 0
