@@ -4,7 +4,9 @@ A transcription (Hermite-Simpson collocation, RK4 shooting) turns a phase plan
 into one NLP whose numbers -- the reference, the cost weights, the contact
 geometry and (when the dynamics provide them) the subject's parameters -- are
 NLP *parameters*, so one compiled NLP and its IPOPT instances serve every fit
-of the same model structure, options and mesh (:func:`compiled`).
+of the same model structure, options and mesh (:func:`compiled`). The per-point functions those NLPs call
+are shared per process too (:func:`shared`, :func:`mapped`), so an NLP at a new switch bracket reuses the
+derivative functions CasADi generated for earlier ones.
 """
 from __future__ import annotations
 
