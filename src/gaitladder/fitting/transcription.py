@@ -4,7 +4,9 @@ A transcription (Hermite-Simpson collocation, RK4 shooting) turns a phase plan
 into one NLP whose numbers -- the reference, the cost weights, the contact
 geometry and (when the dynamics provide them) the subject's parameters -- are
 NLP *parameters*, so one compiled NLP and its IPOPT instances serve every fit
-of the same model structure, options and mesh (:func:`compiled`).
+of the same model structure, options and mesh (:func:`compiled`). The per-point functions those NLPs call
+are shared per process too (:func:`shared`, :func:`mapped`), so an NLP at a new switch bracket reuses the
+derivative functions CasADi generated for earlier ones.
 """
 from __future__ import annotations
 
@@ -212,6 +214,62 @@ def compiled(key: tuple, build: Callable[[], CompiledNLP]) -> CompiledNLP:
     else:
         _CACHE.move_to_end(key)
     return hit
+
+
+_SHARED: "OrderedDict[tuple, object]" = OrderedDict()
+"""Per process: the per-point SX functions of every NLP and their fixed-size maps (see :func:`mapped`)."""
+SHARED_SIZE = 1024
+"""Entries kept in :data:`_SHARED` (least recently used dropped first: a subject bound into its equations,
+``SUBJECT_AS_PARAMETERS`` off, adds its own; an NLP built earlier keeps the instances it calls)."""
+MAP_SIZES = (64, 32, 16, 8, 4, 2, 1)
+"""Column counts of the cached maps: a call over n columns uses the binary digits of n (64 repeated beyond 127)."""
+SHARED_MAPS = True
+"""Map the per-point functions through the cached fixed-size maps (:func:`mapped`); False: one ``fn.map(n)``
+per call, the former construction (the same NLP; kept so that tests can compare the two)."""
+
+
+def shared(key: tuple, build: Callable[[], ca.Function]) -> ca.Function:
+    """The process's one function of ``key`` (what determines it: structure key, options), built once.
+
+    Every NLP of the same structure must call the *same* function instances: CasADi keeps the derivative
+    functions it generates on the instance (while a solver that uses them lives), so a new NLP (a new switch
+    bracket, a new subject's fresh phase plan) then generates no derivative of the dynamics, cost or events.
+    """
+    hit = _SHARED.get(key)
+    if hit is None:
+        hit = _SHARED[key] = build()
+        while len(_SHARED) > SHARED_SIZE:
+            _SHARED.popitem(last=False)
+    else:
+        _SHARED.move_to_end(key)
+    return hit
+
+
+def mapped(key: tuple, fn: ca.Function, args: list, n_columns: int) -> list:
+    """``fn.map(n_columns)(*args)`` as calls of cached maps of the fixed sizes :data:`MAP_SIZES`.
+
+    ``fn`` must be the function of ``key`` (:func:`shared`); ``args`` are MX of ``n_columns`` columns or of
+    one (the same column at every point). Returns ``fn``'s outputs, (rows, n_columns) each. The NLP is the
+    one a single ``fn.map(n_columns)`` gives, but its derivative functions are built once per map size and
+    process: ``nlpsol`` generates the derivatives of each new map instance, and a new switch bracket means
+    new point counts, so with one map per count every new bracket regenerated them (about half of its
+    ``nlpsol`` construction, Model 5).
+    """
+    if not SHARED_MAPS:
+        return fn.map(n_columns).call(args)
+    sizes, left = [], n_columns
+    for size in MAP_SIZES:
+        while left >= size:
+            sizes.append(size)
+            left -= size
+    maps = [shared(("map", key, size), lambda: fn.map(size)) for size in sizes]
+    if len(maps) == 1:
+        return maps[0].call(args)
+    # One split node per input (not one slice per chunk): fewer nodes for nlpsol to differentiate.
+    offsets = [int(v) for v in np.cumsum([0] + sizes)]
+    split = [ca.horzsplit(a, offsets) if a.shape[1] == n_columns else [a] * len(sizes) for a in args]
+    outs = [f.call([s[i] for s in split]) for i, f in enumerate(maps)]
+    return [ca.horzcat(*parts) for parts in zip(*outs)]
 
 
 def structural_options(opts) -> tuple:
