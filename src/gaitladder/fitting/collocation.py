@@ -373,11 +373,11 @@ class CollocationMethod:
         return compiled(key, lambda: CompiledNLP(HermiteSimpson(self.model, self.ref, self.opts, self.plan, brackets,
                                                                 objective=self.objective)))
 
-    def _solve_at(self, brackets, guess, tol):
+    def _solve_at(self, brackets, guess, tol, warm=False):
         c = self._nlp(brackets)
         if self._p is None:
             self._p = c.tr.parameters(self.model, self.ref, self.opts)
-        out = c.solve(c.tr.start_vector(guess, self.mass), self._p, tol=tol, max_iter=self.opts.max_iter)
+        out = c.solve(c.tr.start_vector(guess, self.mass), self._p, tol=tol, max_iter=self.opts.max_iter, warm=warm)
         self.iterations += out.iterations
         return c.tr, out
 
@@ -391,16 +391,22 @@ class CollocationMethod:
     def trajectory(self, tr, x):
         return tr.trajectory(x, self.model)
 
-    def solve(self, guess: Guess, *, tol: float):
-        """Solve from ``guess``; move a switch's bracket while the switch sits at an end of it. -> (tr, outcome)."""
+    def solve(self, guess: Guess, *, tol: float, warm: bool = False):
+        """Solve from ``guess``; move a switch's bracket while the switch sits at an end of it. -> (tr, outcome).
+
+        ``warm``: ``guess`` is a converged solution (e.g. of a coarser mesh), so the first solve uses IPOPT's
+        warm-start options (:data:`gaitladder.fitting.ipopt.WARM_START_OPTIONS`). After a bracket move the
+        solve starts from the previous bracket's solution, warm when that solution's switch lies in the new
+        bracket (a move of at most ``SWITCH_SPAN`` intervals), cold after a longer jump.
+        """
         n_sw = len(self.plan) - 1
         if n_sw == 0:
-            return self._solve_at((), guess, tol)
+            return self._solve_at((), guess, tol, warm)
         brackets = self._clip([int(round(ts / self.h)) - SWITCH_SPAN // 2 for ts in guess.switch_times_s])
         visited, steps, last = set(), [1] * n_sw, [0] * n_sw
         while True:
             visited.add(brackets)
-            tr, out = self._solve_at(brackets, guess, tol)
+            tr, out = self._solve_at(brackets, guess, tol, warm)
             moves = []
             for k, ts in enumerate(tr.switch_times(out.x)):
                 frac = (ts / self.h - brackets[k]) / SWITCH_SPAN
@@ -414,6 +420,13 @@ class CollocationMethod:
                 nxt = self._clip([J + mv for J, mv in zip(brackets, moves)])
                 if nxt in visited:
                     return tr, out
+            # A switch pinned at an end of its bracket lies in the next bracket when the move is at most
+            # SWITCH_SPAN intervals: that solution is then a consistent start, and warm it converges in
+            # fewer iterations (Schreiber & Moissenet Model 5, N = 60: moves of 1 and 2 intervals 33 -> 9
+            # and 23 -> 17 iterations). After a longer jump the start's switch is clipped by intervals
+            # into the new bracket, inconsistent with its trajectories, and a warm start is slower (a
+            # 4-interval jump: 14 cold, 29 warm).
+            warm = max(abs(a - b) for a, b in zip(nxt, brackets)) <= SWITCH_SPAN
             guess, brackets, last = self.guess_of(tr, out.x), nxt, moves
 
     def _clip(self, brackets) -> tuple:

@@ -100,7 +100,7 @@ def solve(model, reference, opts: FitOptions, plan: tuple, say, *, warm: Solutio
     method = METHOD_CLASSES[opts.method]
     if warm is not None and warm.guess is not None:
         problem = method(model, reference, opts, plan)
-        tr, out = problem.solve(warm.guess, tol=opts.tol)
+        tr, out = problem.solve(warm.guess, tol=opts.tol, warm=True)
         say(f"{model.name}: local solve on {opts.n_intervals} intervals: cost {out.cost:.4g} ({out.status})")
         return _solution(problem, tr, out, iterations=problem.iterations, start_costs=warm.start_costs)
     T = reference.duration_s

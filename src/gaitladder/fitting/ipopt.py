@@ -10,12 +10,27 @@ ACCEPTED_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 """IPOPT return statuses counted as converged."""
 
 
-def ipopt_solver(nlp: dict, *, tol: float, max_iter: int, name: str = "solver", **extra) -> ca.Function:
-    """IPOPT with the fit's settings (quiet, adaptive barrier, MUMPS); ``extra`` adds CasADi/IPOPT options."""
+WARM_START_OPTIONS = {"ipopt.mu_init": 1e-5, "ipopt.bound_push": 1e-6, "ipopt.bound_frac": 1e-6,
+                      "ipopt.bound_mult_init_method": "mu-based"}
+"""IPOPT options of a solve that starts from a near-optimal point (a converged solution moved onto a finer
+mesh or another switch bracket): a small initial barrier parameter, the start kept where it is (not pushed
+into the interior of its bounds) and bound multipliers mu / slack rather than 1. From the default start
+(mu 0.1) IPOPT first moves away from the optimum and back: refining the Schreiber & Moissenet Model 5 fit
+from 60 to 120 intervals took 62 iterations cold and 5 warm, to the same cost (8 digits). The constraint
+multipliers are IPOPT's own least-squares estimate at the start."""
+
+
+def ipopt_solver(nlp: dict, *, tol: float, max_iter: int, name: str = "solver", warm: bool = False,
+                 **extra) -> ca.Function:
+    """IPOPT with the fit's settings (quiet, adaptive barrier, MUMPS); ``extra`` adds CasADi/IPOPT options.
+
+    ``warm``: add :data:`WARM_START_OPTIONS` (for a start that is already near an optimum).
+    """
     return ca.nlpsol(name, "ipopt", nlp, {
         "ipopt.tol": tol, "ipopt.acceptable_tol": max(tol, 1e-6), "ipopt.max_iter": max_iter,
         "ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
-        "ipopt.mu_strategy": "adaptive", "ipopt.linear_solver": "mumps", **extra,
+        "ipopt.mu_strategy": "adaptive", "ipopt.linear_solver": "mumps",
+        **(WARM_START_OPTIONS if warm else {}), **extra,
     })
 
 

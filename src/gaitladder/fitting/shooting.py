@@ -302,13 +302,17 @@ class ShootingMethod:
         switch = tuple(guess.switch_times_s[:len(self.plan) - 1])
         return guess.angles_rad[0, idx], guess.velocities_rps[0, idx], guess.nodes_nm, switch
 
-    def solve(self, guess: Guess, *, tol: float):
-        """Solve from ``guess``; re-split the steps until the phases' step lengths match. -> (tr, outcome)."""
+    def solve(self, guess: Guess, *, tol: float, warm: bool = False):
+        """Solve from ``guess``; re-split the steps until the phases' step lengths match. -> (tr, outcome).
+
+        ``warm``: ``guess`` is a converged solution (e.g. on fewer steps): IPOPT's warm-start options.
+        """
         start = self._start(guess)
         steps = self.split(start[3])
         for _ in range(MAX_RESPLITS + 1):
             c = self._nlp(steps)
-            out = c.solve(c.tr.pack(start, self.mass), self._params(c.tr), tol=tol, max_iter=self.opts.max_iter)
+            out = c.solve(c.tr.pack(start, self.mass), self._params(c.tr), tol=tol, max_iter=self.opts.max_iter,
+                          warm=warm)
             self.iterations += out.iterations
             start = c.tr.unpack(out.x, self.mass)
             if len(self.plan) == 1:

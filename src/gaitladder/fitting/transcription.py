@@ -189,10 +189,12 @@ class CompiledNLP:
         self._solvers = {}
         self._extra = solver_options or {}
 
-    def solve(self, x0, p, *, tol: float, max_iter: int) -> SolveOutcome:
-        key = (tol, max_iter)
+    def solve(self, x0, p, *, tol: float, max_iter: int, warm: bool = False) -> SolveOutcome:
+        """Solve from ``x0`` with parameters ``p``; ``warm``: ``x0`` is near an optimum (IPOPT's warm-start
+        options, :data:`gaitladder.fitting.ipopt.WARM_START_OPTIONS`, in an instance of their own)."""
+        key = (tol, max_iter, warm)
         if key not in self._solvers:
-            self._solvers[key] = ipopt_solver(self.tr.nlp, tol=tol, max_iter=max_iter, **self._extra)
+            self._solvers[key] = ipopt_solver(self.tr.nlp, tol=tol, max_iter=max_iter, warm=warm, **self._extra)
         return run(self._solvers[key], x0=x0, lbx=self.tr.lbx, ubx=self.tr.ubx, lbg=self.tr.lbg, ubg=self.tr.ubg,
                    p=p)
 
