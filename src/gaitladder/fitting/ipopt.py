@@ -10,6 +10,11 @@ ACCEPTED_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 """IPOPT return statuses counted as converged."""
 
 
+MUMPS_PIVOT_ORDER = 0
+"""MUMPS's fill-reducing ordering: 0 = approximate minimum degree (AMD). On the collocation KKT systems it
+factorises faster than MUMPS's automatic choice (7) to the same iterates: Schreiber & Moissenet Model 5,
+quiet machine, IPOPT's own time per iteration (the linear algebra) 32.4 -> 26.0 ms on 60 intervals and
+67 -> 53 ms on 120, total per iteration -10 %, same iterations and cost (10 digits)."""
 WARM_START_OPTIONS = {"ipopt.mu_init": 1e-5, "ipopt.bound_push": 1e-6, "ipopt.bound_frac": 1e-6,
                       "ipopt.bound_mult_init_method": "mu-based"}
 """IPOPT options of a solve that starts from a near-optimal point (a converged solution moved onto a finer
@@ -29,7 +34,7 @@ def ipopt_solver(nlp: dict, *, tol: float, max_iter: int, name: str = "solver", 
     return ca.nlpsol(name, "ipopt", nlp, {
         "ipopt.tol": tol, "ipopt.acceptable_tol": max(tol, 1e-6), "ipopt.max_iter": max_iter,
         "ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
-        "ipopt.mu_strategy": "adaptive", "ipopt.linear_solver": "mumps",
+        "ipopt.mu_strategy": "adaptive", "ipopt.linear_solver": "mumps", "ipopt.mumps_pivot_order": MUMPS_PIVOT_ORDER,
         **(WARM_START_OPTIONS if warm else {}), **extra,
     })
 
