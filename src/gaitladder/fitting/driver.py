@@ -10,7 +10,7 @@ to a loose tolerance, the best then to the final one). Every result is
 re-simulated by the plain simulator and the largest angle deviation from the
 optimiser's trajectory is reported; when it exceeds ``RESIM_TOLERANCE_DEG`` the
 mesh (collocation intervals, or RK4 steps) is doubled, up to ``MAX_INTERVALS``,
-and the fit solved again. The same driver runs every method.
+and the fit solved again, warm from the coarser optimum. The same driver runs every method.
 """
 from __future__ import annotations
 
@@ -79,7 +79,9 @@ def fit(model: ModelDescription, reference: ModelReference, *, options: FitOptio
            and opts.n_intervals < MAX_INTERVALS):
         # The forward dynamics amplify discretisation error; a finer mesh is the fix. It starts from the coarse
         # optimum (its switch times included): the global stage already chose the basin, and starting afresh
-        # walked the switch brackets across the whole mesh again (a new NLP per bracket).
+        # walked the switch brackets across the whole mesh again (a new NLP per bracket). The solve starts warm
+        # (IPOPT's warm-start options): from the default barrier parameter it first left the coarse optimum and
+        # came back (Schreiber & Moissenet Model 5, 60 -> 120 intervals: 62 iterations cold, 5 warm).
         opts = replace(opts, n_intervals=min(2 * opts.n_intervals, MAX_INTERVALS))
         say(f"{model.name}: re-simulation deviates {result.resim_max_deviation_deg:.3g} deg; "
             f"refining the mesh to {opts.n_intervals} intervals from the coarse optimum")
