@@ -61,6 +61,11 @@ DEFAULT_INTERVALS = FrozenMap({"loading": 4, "flat_double": 3, "foot_flat": 10, 
 REFINED_INTERVALS = FrozenMap({"loading": 12, "flat_double": 3, "foot_flat": 12, "heel_rise": 30})
 """A finer mesh (intervals ~12 ms, from ~22 and ~38 ms) for :func:`refine_stride`: there the simulator run open loop
 under the fit's moments follows the fit to <= 0.08 deg through double support and foot flat."""
+TRACKING_OBJECTIVE_SCALING = 100.0
+"""IPOPT's ``obj_scaling_factor`` for the tracking objective (the optimum is the same; another objective on the same
+NLP, e.g. a prediction's, is solved unscaled). The cost is ~5e-3 at Winter's optimum: scaled to ~0.5 it weighs
+against the constraints in IPOPT's steps; measured on Winter's stride from three switch guesses, 60-74 iterations
+instead of 88-115 (factor 10: 66-87, 1000: 31-174)."""
 DEFAULT_SWITCH_PCT = (8.0, 12.0, 34.0)
 """Initial guess of the switch times, % of the stride: foot flat, contralateral toe-off, heel rise."""
 
@@ -236,7 +241,8 @@ class _Stride:
             TAU = self._var((m, P), -6.0, 6.0, self.ref.at(tg)[2].T / tau_scale) * tau_scale
             rows = contact_rows(model, name)
             r = len(rows)
-            LAM = self._var((r, P), -np.inf, np.inf, 0.0) * self.bw
+            lam_lb, lam_ub, released = self._multiplier_bounds(name, rows, P)
+            LAM = self._var((r, P), lam_lb, lam_ub, np.clip(self._multiplier_guess(rows, tg), lam_lb, lam_ub)) * self.bw
             # dynamics with multipliers, at acceleration level
             res = eq.contact_implicit.map(P)(Q, QD, QDD, TAU, LAM)
             self._eq(res[:n, :] / tau_scale)
@@ -255,21 +261,22 @@ class _Stride:
             self._eq((QD[:, im] - (QD[:, ia] + QD[:, ib]) / 2 - h / 8 * (QDD[:, ia] - QDD[:, ib])) / 5.0)
             self._eq(Q[:, ib] - Q[:, ia] - h / 6 * (QD[:, ia] + 4 * QD[:, im] + QD[:, ib]))
             self._eq((QD[:, ib] - QD[:, ia] - h / 6 * (QDD[:, ia] + 4 * QDD[:, im] + QDD[:, ib])) / 5.0)
-            # forces: unilateral, friction per foot
+            # forces: unilateral (the multipliers' bounds), friction per foot
             fx = {f: 0 for f in self.feet}
             fy = {f: 0 for f in self.feet}
             for j, (_, seg, _, ax) in enumerate(rows):
                 force = -LAM[j, :]
                 if ax == "y":
-                    self._ineq(force / self.bw, 0.0, np.inf)
                     fy[seg] = fy[seg] + force
                 else:
                     fx[seg] = fx[seg] + force
             for f in self.feet:
                 if isinstance(fy[f], ca.MX):
+                    # A foot lifting off has all its multipliers fixed at 0 at the phase's last point: no cone there.
+                    cols = slice(0, P - 1) if f in released else slice(0, P)
                     mu = FRICTION_COEFFICIENT
-                    self._ineq((mu * fy[f] - fx[f]) / self.bw, 0.0, np.inf)
-                    self._ineq((mu * fy[f] + fx[f]) / self.bw, 0.0, np.inf)
+                    self._ineq((mu * fy[f][:, cols] - fx[f][:, cols]) / self.bw, 0.0, np.inf)
+                    self._ineq((mu * fy[f][:, cols] + fx[f][:, cols]) / self.bw, 0.0, np.inf)
             # landmarks not in contact stay above the ground
             pts = eq.points_fn.map(P)(Q)
             in_contact = {(c.segment, c.point) for c in model.phase(name).contacts}
@@ -292,12 +299,7 @@ class _Stride:
                     c = new_contact(model, t)
                     self._landing(eq, Q[:, 0], QD[:, 0], c, axes=("y",) if self._second_on_segment(name, c) else
                                   ("x", "y"))
-            # event at the end of the phase
-            t = model.transition_from(name)
-            if t.event == TOE_OFF and not t.swap:
-                c = lost_contact(model, t)
-                j = [i for i, (_, seg, pt, ax) in enumerate(rows) if seg == c.segment and pt == c.point and ax == "y"]
-                self._eq(LAM[j[0], P - 1] / self.bw)
+            # lift-off at the end of the phase: the released multipliers' bounds (_multiplier_bounds)
             # cost: Simpson quadrature of the tracking integrand over time / T
             tpts = ca.vertcat(*[t0 + durations[k] * i / (P - 1) for i in range(P)]).T
             refv = refun(tpts)  # (S + 4, P)
@@ -336,9 +338,45 @@ class _Stride:
         self._eq((ca.vertcat(*[sign[i] * ptau[int(index[i])] for i in range(m)]) - first_tau) / tau_scale)
         self.durations = durations
         self.nlp = {"x": ca.vertcat(*self.x), "f": cost, "g": ca.vertcat(*self.g)}
+        self.tracking_cost = cost
         self.lbx, self.ubx = np.concatenate(self.lbx), np.concatenate(self.ubx)
         self.x0 = np.concatenate(self.x0)
         self.lbg, self.ubg = np.concatenate(self.lbg), np.concatenate(self.ubg)
+
+    def _multiplier_guess(self, rows, t):
+        """Scaled multipliers (r, P) at times ``t`` from the reference's per-foot GRF: a foot's horizontal force on
+        its x row, its vertical force shared equally by its y rows (``lambda = -GRF``, per body weight)."""
+        feet = {f: CubicSpline(self.ref.t_s, self.ref.foot_grf_bw_pct[f], axis=0)(t) / 100.0 for f in self.feet}
+        out = np.zeros((len(rows), len(t)))
+        for j, (_, seg, _, ax) in enumerate(rows):
+            if ax == "x":
+                out[j] = -feet[seg][:, 0]
+            else:
+                out[j] = -feet[seg][:, 1] / sum(1 for r in rows if r[1] == seg and r[3] == "y")
+        return out
+
+    def _multiplier_bounds(self, phase, rows, P):
+        """Bounds (r, P) of the scaled multipliers of ``phase``, and the feet that lift off at its end.
+
+        Unilateral contact: each vertical force ``-lambda_y >= 0`` is the bound ``lambda_y <= 0`` (a simple bound,
+        not a constraint row). Lift-off (``toe_off``): the released contact's vertical multiplier is fixed at 0 at
+        the phase's last point; a foot that leaves the ground altogether has its horizontal one fixed there too
+        (Coulomb's cone at zero load) -- as bounds, so no equality duplicates an active inequality (a degenerate
+        pair that left IPOPT's multipliers unbounded).
+        """
+        lb = np.full((len(rows), P), -np.inf)
+        ub = np.where(np.array([ax == "y" for *_, ax in rows])[:, None], 0.0, np.inf) * np.ones((1, P))
+        released = set()
+        t = self.model.transition_from(phase)
+        if t.event == TOE_OFF and not t.swap:
+            c = lost_contact(self.model, t)
+            still = {ct.segment for ct in self.model.phase(t.to_phase).contacts}
+            for j, (_, seg, pt, ax) in enumerate(rows):
+                if (seg == c.segment and pt == c.point and ax == "y") or (seg == c.segment and seg not in still):
+                    lb[j, P - 1] = ub[j, P - 1] = 0.0
+            if c.segment not in still:
+                released.add(c.segment)
+        return lb, ub, released
 
     def _second_on_segment(self, phase, contact) -> bool:
         rows = contact_rows(self.model, phase)
@@ -419,7 +457,8 @@ def solve_stride(nlp: "_Stride", options: StrideOptions, x0=None) -> StrideFit:
     model = nlp.model
     solver = ca.nlpsol("stride", "ipopt", nlp.nlp, {
         "ipopt.tol": options.tol, "ipopt.max_iter": options.max_iter, "ipopt.print_level": 0, "print_time": False,
-        "ipopt.linear_solver": "mumps", "ipopt.mu_strategy": "adaptive", "ipopt.sb": "yes"})
+        "ipopt.linear_solver": "mumps", "ipopt.mu_strategy": "adaptive", "ipopt.sb": "yes",
+        "ipopt.obj_scaling_factor": TRACKING_OBJECTIVE_SCALING if nlp.nlp["f"] is nlp.tracking_cost else 1.0})
     t0 = time.perf_counter()
     sol = solver(x0=nlp.x0 if x0 is None else x0, lbx=nlp.lbx, ubx=nlp.ubx, lbg=nlp.lbg, ubg=nlp.ubg)
     elapsed = time.perf_counter() - t0
