@@ -114,10 +114,13 @@ def test_stride_findings_and_figure6(winter_fit, tmp_path):
 
 
 def test_a_fitted_stride_as_synthetic_truth_is_recovered(winter_fit):
-    """The Winter fit is a dynamically consistent, periodic stride of the discretised model: tracked from another
-    guess it must come back. Measured: joint angles 0.12-0.26 deg RMS, per-foot vertical GRF 1.5-2.3 % BW RMS -- the
-    issue's 0.1 deg / 1 % BW targets are NOT met (the effort and smoothness terms trade a little tracking; the
-    heel-rise switch moves by ~7 ms), so the bounds here are the measured figures rounded up."""
+    """The Winter fit is a dynamically consistent stride of the discretised model, periodic through the swap: given at
+    its own points (``reference_points="own"``) and tracked from other switch guesses (the truth's are 7.7, 8.5,
+    16.9 %) it must come back: joint angles <= 0.1 deg RMS, each foot's GRF <= 1 % BW RMS (measured 0.060 deg,
+    0.62 % BW vertical). The effort and smoothness terms pull the optimum off any tracked truth, so they are a tenth
+    of the default here; at the default weights the recovery measured 0.28-0.30 deg (the regularisation's bias)
+    and 2.3 % BW with the reference spline-resampled, 1.2 % BW on its own points; at a hundredth IPOPT did not
+    converge in 500 iterations (the split of the feet's forces and the moments become nearly free)."""
     from gaitladder.fitting.stride import stride_tracking
     from gaitladder.reference.gait_table import reference_from_trajectory
     model, reference, fit = winter_fit
@@ -126,13 +129,14 @@ def test_a_fitted_stride_as_synthetic_truth_is_recovered(winter_fit):
     truth = reference_from_trajectory(model, t_s=fit.t_s, angles_rad=fit.angles_rad, velocities_rps=fit.qd[:, 2:],
                                       moments_nm=fit.moments_nm, source="synthetic")
     truth = dataclasses.replace(truth, foot_grf_bw_pct=feet, grf_bw_pct=sum(feet.values()))
-    # Switch guesses other than the truth's (7.7, 8.5, 16.9 %) and the default's (8, 12, 34 %: ~500 iterations).
-    again = fit_stride(model, truth, options=StrideOptions(switch_guess_pct=(6.0, 12.0, 30.0)))
-    assert again.success
+    again = fit_stride(model, truth, options=StrideOptions(switch_guess_pct=(6.0, 12.0, 30.0), reference_points="own",
+                                                           effort_weight=1e-5, smooth_weight=1e-6))
+    assert again.success, again.message
     tracking = stride_tracking(again, truth)
-    assert max(tracking["joint_angle_rms_deg"].values()) <= 0.35
-    assert max(v for k, v in tracking["grf_y_rms_bw_pct"].items() if k != "total") <= 3.0
-    np.testing.assert_allclose(again.switch_times_s, fit.switch_times_s, atol=0.01)
+    assert max(tracking["joint_angle_rms_deg"].values()) <= 0.1
+    for axis in ("x", "y"):
+        assert max(v for k, v in tracking[f"grf_{axis}_rms_bw_pct"].items() if k != "total") <= 1.0, axis
+    np.testing.assert_allclose(again.switch_times_s, fit.switch_times_s, atol=0.002)
 
 
 @pytest.fixture(scope="module")
@@ -188,3 +192,19 @@ def test_heel_rise_resimulates_for_its_first_tenth_of_a_second_and_then_diverges
     assert early <= 0.1
     _, _, whole = _resimulate(fit, "heel_rise", fit.t_s[-1], hold=True)
     assert whole > 1.0
+
+
+def test_heel_rise_is_open_loop_unstable_by_its_linearisation(winter_fit):
+    """Why the whole half stride cannot re-simulate within 0.1 deg open loop: the linearised heel-rise dynamics (the
+    body an inverted pendulum on the MTP, the fit's moments held) have an eigenvalue of real part 25-30 /s at every
+    point (measured 25.5-30.4: errors e-fold in ~35 ms), exp(integral) ~2e4 over the phase -- the finite-difference
+    growth of a re-simulation measured 2.3e4 (benchmarks/stride_resim.py). A 0.1 deg (1.7e-3 rad) deviation at the
+    end then needs the fit to match the simulator to ~1e-7 rad at heel rise, far below Hermite-Simpson's error on
+    any practical mesh; foot flat, on two pins of the stance foot, grows ~5x."""
+    from gaitladder.fitting.stride import open_loop_growth_rates
+    fit = winter_fit[2]
+    _, rates, growth = open_loop_growth_rates(fit, "heel_rise")
+    assert np.all(rates > 15.0) and np.all(rates < 50.0)
+    assert 3e3 < growth < 3e5
+    _, _, flat = open_loop_growth_rates(fit, "foot_flat")
+    assert 1.0 < flat < 20.0 and flat < growth / 100.0

@@ -90,6 +90,11 @@ class StrideOptions:
     tol : float
         IPOPT tolerance.
     max_iter : int
+    reference_points : {"resample", "own"}
+        How the cost reads the reference between its points: ``"resample"`` (default) a not-a-knot cubic spline
+        onto 101 points of the half stride, then linear; ``"own"`` linear through the reference's own points, so
+        exact there -- for a trajectory given at a fit's own mesh (a synthetic truth: a spline through its kinks
+        at the contact switches overshoots between them).
     """
 
     intervals: FrozenMap = field(default_factory=lambda: DEFAULT_INTERVALS)
@@ -100,6 +105,11 @@ class StrideOptions:
     switch_guess_pct: tuple = DEFAULT_SWITCH_PCT
     tol: float = 1e-6
     max_iter: int = 500
+    reference_points: str = "resample"
+
+    def __post_init__(self):
+        if self.reference_points not in ("resample", "own"):
+            raise ValueError(f"reference_points must be 'resample' or 'own', got {self.reference_points!r}")
 
 
 @dataclass(frozen=True)
@@ -192,11 +202,12 @@ class _Stride:
         """Angles (S,) and per-foot GRF (4,: stance x, y, swing x, y; fractions of BW) of the reference at time t (MX)."""
         ref = self.ref
         t = ref.t_s
-        grid = np.linspace(0.0, self.T, 101)
-        ang = CubicSpline(t, ref.angles_rad, axis=0)(grid)
         feet = np.column_stack([ref.foot_grf_bw_pct[f] for f in self.feet]) / 100.0
-        grf = CubicSpline(t, feet, axis=0)(grid)
-        vals = np.column_stack([ang, grf])
+        if self.opts.reference_points == "own":
+            grid, vals = t, np.column_stack([ref.angles_rad, feet])
+        else:
+            grid = np.linspace(0.0, self.T, 101)
+            vals = np.column_stack([CubicSpline(t, ref.angles_rad, axis=0)(grid), CubicSpline(t, feet, axis=0)(grid)])
         return ca.interpolant("stride_reference", "linear", [grid], vals.ravel(order="C").tolist())
 
     def _guess(self, t):
@@ -574,6 +585,44 @@ def stride_schedule(fit: StrideFit, *, start_s: float, duration_s: float, node_i
                           nodes_nm=stride_moments(fit, times + start_s))
 
 
+def open_loop_growth_rates(fit: StrideFit, phase: str) -> tuple:
+    """The largest real part of the eigenvalues of the linearised open-loop dynamics at each point of ``phase``.
+
+    At each of the phase's points the state ``(q, q')`` is perturbed with the fit's moments held (open loop):
+    ``A = [[0, I], [d q''/d q, d q''/d q']]`` from the phase's constrained accelerations (the KKT solve with the
+    contact pins), and ``max Re eig(A)`` is the local exponential growth rate of an error (a Lyapunov-like bound:
+    ``exp(integral of it over the phase)`` is about the growth a re-simulation's initial error can undergo).
+
+    Returns
+    -------
+    t_s : ndarray (K,)
+        The phase's point times, s.
+    rate_per_s : ndarray (K,)
+        ``max Re eig(A)``, 1/s.
+    growth : float
+        ``exp`` of the trapezoidal integral of ``rate_per_s`` over ``t_s`` (dimensionless).
+    """
+    eq = derive(fit.model, phase)
+    n = eq.n
+    q, qd = ca.MX.sym("q", n), ca.MX.sym("qd", n)
+    tau = ca.MX.sym("tau", len(fit.model.moment_joints))
+    jac = ca.Function("open_loop_jacobian", [q, qd, tau],
+                      [ca.jacobian(eq.accel_fn(q, qd, tau), ca.vertcat(q, qd))])
+    idx = np.flatnonzero(np.array(fit.phase) == phase)
+    if idx.size == 0:
+        raise ValueError(f"the stride fit has no point in phase {phase!r}")
+    if idx[0] > 0:
+        idx = np.concatenate([[idx[0] - 1], idx])  # the phase's start is the previous phase's last point
+    rates = np.empty(idx.size)
+    for i, k in enumerate(idx):
+        a = np.zeros((2 * n, 2 * n))
+        a[:n, n:] = np.eye(n)
+        a[n:, :] = np.asarray(jac(fit.q[k], fit.qd[k], fit.moments_nm[k]), dtype=float)
+        rates[i] = float(np.max(np.linalg.eigvals(a).real))
+    t = fit.t_s[idx]
+    return t, rates, float(np.exp(np.trapezoid(rates, t)))
+
+
 def refine_stride(fit: StrideFit, reference, *, options: StrideOptions) -> StrideFit:
     """Solve the half stride again on ``options.intervals`` (a finer mesh), started from ``fit`` interpolated onto it.
 
@@ -584,5 +633,5 @@ def refine_stride(fit: StrideFit, reference, *, options: StrideOptions) -> Strid
     return solve_stride(nlp, options, x0=interpolated_guess(fit, nlp))
 
 
-__all__ = ["StrideOptions", "StrideFit", "fit_stride", "solve_stride", "refine_stride", "interpolated_guess", "stride_moments", "stride_schedule", "stride_tracking", "FRICTION_COEFFICIENT", "DEFAULT_INTERVALS",
+__all__ = ["StrideOptions", "StrideFit", "fit_stride", "solve_stride", "refine_stride", "interpolated_guess", "stride_moments", "stride_schedule", "stride_tracking", "open_loop_growth_rates", "FRICTION_COEFFICIENT", "DEFAULT_INTERVALS",
            "REFINED_INTERVALS"]
