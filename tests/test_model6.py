@@ -244,3 +244,51 @@ def test_transitions_that_all_fire_at_one_instant_stop_the_run(model6):
     spread = [Event("heel_strike", 0.25 + 1e-3 * k, "a", "b") for k in range(len(same))]
     assert chatter_message(model6, spread) is None
     assert chatter_message(model6, same[:-1]) is None
+
+
+def _trial_table(tmp_path, *, other_lands_on_plate_until_pct):
+    """A trial-like table (Winter's curves, the trial header's own events) whose other foot's plate columns are
+    empty from ``other_lands_on_plate_until_pct`` on (the foot landing beyond the plates)."""
+    from gaitladder.reference.gait_table import load_gait_table, load_winter1991
+    w = load_winter1991()
+    pct = w.columns["percent_stride"]
+    cols = {"percent_stride": pct}
+    for c in ("hip_flexion_deg", "knee_flexion_deg", "ankle_dorsiflexion_deg", "grf_anterior_N_per_kg",
+              "grf_vertical_N_per_kg"):
+        cols[c] = w.columns[c]
+    for c in ("grf_anterior_N_per_kg", "grf_vertical_N_per_kg"):  # the other foot: the curve half a stride on
+        other = np.interp(np.mod(pct + 50.0, 100.0), pct, w.columns[c])
+        cols[f"contralateral_{c}"] = np.where(pct < other_lands_on_plate_until_pct, other, np.nan)
+    header = {"stride_time_s": 1.1, "toe_off_pct": 62, "contralateral_toe_off_pct": 12.0,
+              "contralateral_heel_strike_pct": 49.0, "mass_kg": 70, "height_m": 1.7, "side": "right",
+              "source": "lab.c3d"}
+    lines = [f"# {k} = {v}" for k, v in header.items()] + [",".join(cols)]
+    lines += [",".join("nan" if not np.isfinite(cols[c][i]) else f"{cols[c][i]:.10g}" for c in cols)
+              for i in range(pct.size)]
+    path = tmp_path / "trial.csv"
+    path.write_text("\n".join(lines) + "\n")
+    return load_gait_table(str(path))
+
+
+def test_a_trials_half_stride_ends_at_its_own_other_heel_strike_with_each_plate_per_foot(tmp_path):
+    """A trial's Model 6 reference: the window is 0 % to the trial's own contralateral heel strike (49 %), the other
+    foot's GRF its own plate's (empty after it lands, outside the window), each foot's curve its own."""
+    from gaitladder.reference.gait_table import model_reference
+    m6 = build_model(6, mass_kg=70.0, height_m=1.7)
+    table = _trial_table(tmp_path, other_lands_on_plate_until_pct=51.0)
+    ref = model_reference(m6, table=table)
+    assert (ref.percent_start, ref.percent_end) == (0.0, 49.0)
+    assert ref.duration_s == pytest.approx(1.1 * 0.49)
+    assert "own events" in ref.window_source and "other foot's own plate" in ref.grf_source
+    pct = ref.t_s / ref.duration_s * 49.0
+    expected = np.interp(pct, table.columns["percent_stride"], table.columns["contralateral_grf_vertical_N_per_kg"])
+    np.testing.assert_allclose(ref.foot_grf_bw_pct["swing_foot"][:, 1], expected / 9.81 * 100.0, atol=2.0)
+    assert np.all(np.isfinite(ref.foot_grf_bw_pct["swing_foot"]))
+
+
+def test_a_trial_whose_other_foot_leaves_the_plates_inside_the_half_stride_is_one_clear_error(tmp_path):
+    from gaitladder.errors import GaitTableError
+    from gaitladder.reference.gait_table import model_reference
+    table = _trial_table(tmp_path, other_lands_on_plate_until_pct=30.0)
+    with pytest.raises(GaitTableError, match=r"contralateral_grf_\w+ is empty at 30-4\d % .*--stride N"):
+        model_reference(build_model(6, mass_kg=70.0, height_m=1.7), table=table)

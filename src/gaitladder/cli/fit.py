@@ -174,7 +174,7 @@ def _fit_stride(args, model, ui: Ui, *, table, said: str) -> int:
     # The paper's timing maps single support onto 0.36 s; a stride has no such counterpart: the table's own.
     ref = model_reference(model, table=table, timing="natural")
     extra = {} if args.max_iter is None else {"max_iter": args.max_iter}
-    ui.note(f"fitting {model.name} over the half stride (0-50 %, both feet) to {ref.source} at the table's own "
+    ui.note(f"fitting {model.name} over the half stride ({ref.percent_start:g}-{ref.percent_end:.4g} %, both feet) to {ref.source} at the table's own "
             f"stride time (half stride {ref.duration_s:g} s; --timing applies to Models 1-5 only)")
     result = fit_stride(model, ref, options=StrideOptions(**extra))
     tracking = stride_tracking(result, ref)

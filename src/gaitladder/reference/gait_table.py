@@ -517,8 +517,11 @@ def model_reference(model: ModelDescription, *, table: GaitTable | None = None, 
     ss_start, ss_end = table.single_support_pct()
     single = ss_end - ss_start
     if model.swap_pairs:
-        start_pct, end_pct = HALF_STRIDE_PCT
-        window_source = "the half stride, heel strike to the other leg's heel strike (closed by the swap)"
+        own_events = table.is_trial and table.header is not None and table.header.single_support_pct() is not None
+        # A trial's own contralateral heel strike ends its half stride; Winter's (symmetric) at 50 %.
+        start_pct, end_pct = (0.0, ss_end) if own_events else HALF_STRIDE_PCT
+        window_source = ("the half stride, heel strike to the other leg's heel strike (closed by the swap)"
+                         + (f": the trial's own events, 0-{ss_end:.1f} %" if own_events else ""))
         window = end_pct - start_pct
         duration = window * (PAPER_DURATION_S / single if timing == "paper" else table.stride_time_s / 100.0)
     else:
@@ -571,8 +574,9 @@ def model_reference(model: ModelDescription, *, table: GaitTable | None = None, 
                           else "inverse dynamics")
         moments = _inverse_dynamics_moments(model, t, angles, velocities, moments)
     def foot_grf(prefix, shift):
-        return np.column_stack([_column_at(table, f"{prefix}grf_anterior_N_per_kg", pct + shift),
-                                _column_at(table, f"{prefix}grf_vertical_N_per_kg", pct + shift)]) / GRAVITY_MPS2 * 100.0
+        read = _window_column if prefix else _column_at
+        return np.column_stack([read(table, f"{prefix}grf_anterior_N_per_kg", pct + shift),
+                                read(table, f"{prefix}grf_vertical_N_per_kg", pct + shift)]) / GRAVITY_MPS2 * 100.0
 
     grf = foot_grf("", 0.0)
     grf_source = ("the stance foot's own force plate (the trial's grf_* columns)" if table.is_trial
@@ -671,6 +675,30 @@ def _column_at(table, column, pct, allow_gaps=False):
         p = table.columns["percent_stride"]
         return np.interp(np.mod(pct, 100.0), p, v)
     return _periodic_spline(table.columns["percent_stride"], v)(pct)
+
+
+def _window_column(table, column, pct):
+    """``column`` at ``pct`` (%) where it is known only over part of the stride (the other foot's plate: empty once
+    it lands beyond the plates): a not-a-knot cubic spline through the finite rows around the window."""
+    p, v = table.columns["percent_stride"], table.columns[column]
+    if np.all(np.isfinite(v)):
+        return _column_at(table, column, pct)
+    lo, hi = float(np.min(pct)), float(np.max(pct))
+    inside = (p >= lo - 1e-9) & (p <= hi + 1e-9)
+    if not np.all(np.isfinite(v[inside])):
+        gap = p[inside][~np.isfinite(v[inside])]
+        raise GaitTableError(f"{table.source}: {column} is empty at {gap[0]:g}-{gap[-1]:g} % of the stride, inside "
+                             f"the half stride {lo:g}-{hi:g} % (the other foot on no force plate); Model 6 needs "
+                             "both feet's GRF over it: choose a stride with both feet on plates (trial --stride N)")
+    # the run of finite rows that contains the window
+    finite = np.isfinite(v)
+    i0 = int(np.flatnonzero(inside)[0])
+    i1 = int(np.flatnonzero(inside)[-1])
+    while i0 > 0 and finite[i0 - 1]:
+        i0 -= 1
+    while i1 < p.size - 1 and finite[i1 + 1]:
+        i1 += 1
+    return CubicSpline(p[i0:i1 + 1], v[i0:i1 + 1], bc_type="not-a-knot")(pct)
 
 
 def _moments(model, table, pct, *, own_swing=False):
