@@ -5,7 +5,9 @@ For the default mesh and the refined one (:data:`gaitladder.fitting.stride.REFIN
 the fit at its points (a) following the model's events from the start, up to each switch and to the end, with the
 event times against the fit's switches, (b) per phase, each started from the fit's state at its start (phase held).
 Then the open-loop growth over each phase: the largest singular value of the finite-difference state-transition map
-(consistent initial state perturbations of 1e-7 -> final angles, rad/rad and rad/(rad/s) mixed).
+(consistent initial state perturbations of 1e-7 -> final angles, rad/rad and rad/(rad/s) mixed), beside the
+linearised bound (:func:`~gaitladder.fitting.stride.open_loop_growth_rates`: the largest real eigenvalue of the
+open-loop dynamics at each point, and exp of its integral over the phase).
 
 Run: ``python benchmarks/stride_resim.py``.
 """
@@ -21,8 +23,8 @@ sys.path.insert(0, str(Path(__file__).parent))
 from _machine import machine_lines  # noqa: E402
 
 from gaitladder.dynamics.lagrange import derive  # noqa: E402
-from gaitladder.fitting.stride import (REFINED_INTERVALS, StrideOptions, fit_stride, refine_stride,  # noqa: E402
-                                       stride_schedule)
+from gaitladder.fitting.stride import (REFINED_INTERVALS, StrideOptions, fit_stride,  # noqa: E402
+                                       open_loop_growth_rates, refine_stride, stride_schedule)
 from gaitladder.model import build_model  # noqa: E402
 from gaitladder.reference.gait_table import model_reference  # noqa: E402
 from gaitladder.simulation import InitialState, simulate  # noqa: E402
@@ -91,8 +93,10 @@ def growth(fit):
             e, s = final(fit.q[i0] + d[:eq.n], fit.qd[i0] + d[eq.n:])
             ends.append(e - base), starts.append(s - start)
         phi = np.array(ends).T @ np.linalg.pinv(np.array(starts).T, rcond=1e-6)
+        _, rates, lin = open_loop_growth_rates(fit, p.name)
         print(f"  {p.name} ({end - fit.t_s[i0]:.3f} s): largest growth into the angles "
-              f"{np.linalg.svd(phi[:n_seg], compute_uv=False)[0]:.3g}")
+              f"{np.linalg.svd(phi[:n_seg], compute_uv=False)[0]:.3g}; linearised: max Re eig "
+              f"{rates.min():.1f}-{rates.max():.1f} /s, exp(integral) {lin:.3g}")
 
 
 def main() -> None:

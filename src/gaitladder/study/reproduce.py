@@ -267,7 +267,8 @@ def _write_stride_outputs(tmp: Path, stride: dict) -> list:
                      for f in found]
         joints = ", ".join(f"{j} {v:.2f}" for j, v in tracking["joint_angle_rms_deg"].items())
         preface = (f"Model {n}, the half stride with double support closed by the left-right swap, tracking "
-                   f"Winter's stride (timing {ref.timing}: half stride {ref.duration_s:g} s). Joint angle RMS (deg): "
+                   + ("Winter's stride" if ref.is_winter else f"{ref.subject}'s own stride ({ref.window_source})")
+                   + f" (timing {ref.timing}: half stride {ref.duration_s:g} s). Joint angle RMS (deg): "
                    f"{joints}; total vertical GRF RMS {tracking['grf_y_rms_bw_pct']['total']:.2f} % BW, per foot "
                    + ", ".join(f"{f} {v:.2f}" for f, v in tracking["grf_y_rms_bw_pct"].items() if f != "total")
                    + " % BW.")
