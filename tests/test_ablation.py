@@ -127,5 +127,25 @@ def test_model6_knees_ablation_keeps_a_valid_swap_and_agrees_with_the_derivation
     r_full = np.asarray(full.implicit(G @ q, G @ qd, G @ qdd, tau_full)).ravel()
     r_small = np.asarray(small.implicit(q, qd, qdd, tau_small)).ravel()
     np.testing.assert_allclose(G.T @ r_full, r_small, rtol=1e-10, atol=1e-9)
-    with pytest.raises(ValueError, match="swap"):
-        ablate(m6, "swing_ankle")
+
+
+def test_model6_heel_rise_and_swing_ankle_ablations_are_per_phase_and_derive():
+    """Without heel rise the swing heel strike ends foot flat (the swap closes from there, the stance heel released
+    unloaded); without the swing ankle the description is unchanged and the swinging foot is welded to its shank in
+    the phases it touches nothing (whichever leg swings, through the swap)."""
+    m6 = build_model(6, mass_kg=80.0, height_m=1.8)
+    flat = ablate(m6, "heel_rise")
+    assert [p.name for p in flat.model.phases] == ["loading", "flat_double", "foot_flat"]
+    assert [(t.from_phase, t.to_phase, t.swap) for t in flat.model.transitions] == [
+        ("loading", "flat_double", False), ("flat_double", "foot_flat", False), ("foot_flat", "loading", True)]
+    assert flat.release_at_swap and flat.phase_welds == ()
+    assert all("heel" in {c.point for c in p.contacts if c.segment == "stance_foot"} for p in flat.model.phases)
+    ankle = ablate(m6, "swing_ankle")
+    assert ankle.model.segments == m6.segments and ankle.model.phases == m6.phases
+    assert ankle.phase_welds == (("foot_flat", "swing_foot", "swing_shank"), ("heel_rise", "swing_foot", "swing_shank"))
+    for ab in (flat, ankle):
+        assert ModelDescription.from_dict(ab.model.to_dict()) == ab.model
+        for p in ab.model.phases:
+            derive(ab.model, p.name)
+    from gaitladder.study.prediction import applicable_mechanisms
+    assert applicable_mechanisms(m6) == MECHANISMS

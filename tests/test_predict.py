@@ -202,7 +202,8 @@ def test_model6_half_stride_prediction_holds_the_speed_with_the_feet_on_the_grou
     heel_start, heel_end = pts["stance_foot.heel"][0], pts["swing_foot.heel"][1]
     assert heel_start[1] == pytest.approx(0.0, abs=1e-6) and heel_end[1] == pytest.approx(0.0, abs=1e-6)
     assert heel_end[0] - heel_start[0] == pytest.approx(1.2 * ref.duration_s, rel=1e-6)
-    assert pred.objective == pytest.approx(pred.effort + pred.smoothness, rel=1e-9)
+    assert pred.objective == pytest.approx(pred.effort + pred.smoothness + pred.moment_rate + pred.force_rate,
+                                           rel=1e-9)
     summary = predict_stride_summary(pred, reference=ref, original_reference=ref)
     out = write_stride_predict_dir(fit, ref, tmp_path / "m6", predict_json=summary)
     saved = json.loads((out / "predict.json").read_text())
@@ -221,3 +222,104 @@ def test_joint_ranges_of_a_locked_knee_model_read_the_carrying_segments():
     assert rows["swing_ankle_dorsiflexion"] == ("swing_foot", "swing_thigh")
     assert not any("knee" in k for k in rows)
     assert "swing_ankle_dorsiflexion" not in {r[0] for r in joint_ranges(ab.model)}  # what the map adds
+
+
+# --------------------------------------------------------------------------- Model 6: the rate terms and the soft heel
+
+def _coarse_stride_nlp(model, **kw):
+    from gaitladder.fitting.predict_stride import _PredictStride
+    from gaitladder.fitting.stride import DEFAULT_SWITCH_PCT, StrideOptions
+    from gaitladder.reference.gait_table import model_reference
+    ref = model_reference(model, timing="natural")
+    phases = [p.name for p in model.phases]
+    iv = {"loading": 2, "flat_double": 1, "foot_flat": 2, "heel_rise": 2}
+    opts = StrideOptions(intervals=FrozenMap({k: v for k, v in iv.items() if k in phases}),
+                         switch_guess_pct=DEFAULT_SWITCH_PCT[:len(phases) - 1])
+    return _PredictStride(model, ref, opts, speed_mps=1.2, smoothness_weight=0.0, **kw), ref
+
+
+def _indices(x, expr):
+    """Positions in decision vector ``x`` of the variables that (linearly, one each) make up ``expr``."""
+    J = ca.Function("j", [x], [ca.jacobian(ca.vec(expr), x)])(np.zeros(x.numel()))
+    J = np.asarray(ca.DM(J))
+    return np.argmax(np.abs(J), axis=1), J[np.arange(J.shape[0]), np.argmax(np.abs(J), axis=1)]
+
+
+def test_stride_rate_terms_are_zero_for_constant_moments_and_forces_and_exact_for_a_ramp():
+    from gaitladder.model.ladder import build_model
+    m6 = build_model(6, mass_kg=80.0, height_m=1.8)
+    nlp, ref = _coarse_stride_nlp(m6, moment_rate_s=0.01, force_rate_s=0.03)
+    X = nlp.nlp["x"]
+    terms = ca.Function("t", [X], [nlp.terms["moment_rate"], nlp.terms["force_rate"], nlp.terms["effort"]])
+    x = np.array(nlp.x0, dtype=float)
+    durations = x[:len(nlp.phases)]
+    t_start = np.concatenate([[0.0], np.cumsum(durations)])
+    mass = m6.total_mass_kg
+    for k, (name, Q, QD, QDD, TAU, LAM, rows, dur, P) in enumerate(nlp.blocks):
+        idx, gain = _indices(X, TAU)
+        x[idx] = 30.0 / gain  # 30 N*m at every joint and point
+        idx, gain = _indices(X, LAM)
+        x[idx] = -200.0 / gain  # 200 N up at every contact
+    mr, fr, ef = (float(v) for v in terms(x))
+    assert mr == pytest.approx(0.0, abs=1e-14) and fr == pytest.approx(0.0, abs=1e-14)
+    assert ef == pytest.approx((30.0 / mass) ** 2, rel=1e-9)
+    # A ramp tau = a t (every joint): the rate term is t_tau^2 (a / M)^2 whatever the mesh and durations.
+    a = 150.0  # N*m/s
+    for k, (name, Q, QD, QDD, TAU, LAM, rows, dur, P) in enumerate(nlp.blocks):
+        idx, gain = _indices(X, TAU)
+        tt = t_start[k] + durations[k] * np.arange(P) / (P - 1)
+        x[idx] = np.tile(a * tt, (TAU.shape[0], 1)).ravel(order="F") / gain
+    mr = float(terms(x)[0])
+    assert mr == pytest.approx(0.01 ** 2 * (a / mass) ** 2, rel=1e-9)
+
+
+def test_model6_without_heel_rise_prediction_transfers_the_weight_softly():
+    """A coarse prediction (the heel-rise ablation: its NLP is the smallest): nothing tracked, yet the double
+    support lasts (no collapse to the durations' bound), the GRF stays below twice body weight, each foot's GRF is
+    continuous across the switches, the landing heel's vertical force starts at zero, the released stance heel
+    is unloaded at the swap."""
+    from gaitladder.fitting.predict_stride import predict_stride
+    from gaitladder.model.ablation import ablate
+    from gaitladder.model.ladder import build_model
+    m6 = build_model(6, mass_kg=80.0, height_m=1.8)
+    ab = ablate(m6, "heel_rise")
+    nlp, ref = _coarse_stride_nlp(ab.model)
+    pred = predict_stride(ab.model, ref, speed_mps=1.2, start="winter", options=nlp.opts, phase_welds=(),
+                          release_at_swap=True)
+    fit = pred.fit
+    assert fit.success
+    bw = m6.total_mass_kg * m6.gravity_mps2
+    total = sum(fit.foot_grf_n.values()) / bw
+    assert pred.double_support_s / (2 * pred.half_stride_s) > 0.05  # > 5 % of the stride (bound: 0.5 %)
+    assert total[:, 1].max() < 2.0
+    lead, trail = fit.foot_grf_n["stance_foot"], fit.foot_grf_n["swing_foot"]
+    assert lead[0, 1] == pytest.approx(0.0, abs=1e-6 * bw)  # the soft heel: the landing starts unloaded
+    # the released stance heel is unloaded at the swap: the foot's centre of pressure is at its MTP
+    mtp = world_points(ab.model, fit.angles_rad[[-1]], root_m=fit.q[[-1], :2])["stance_foot.mtp"][0]
+    assert fit.foot_cop_x_m["stance_foot"][-1] == pytest.approx(mtp[0], abs=1e-6)
+    # through the swap: the trailing foot starts with the stance foot's end force
+    np.testing.assert_allclose(trail[0], lead[-1], atol=1e-6 * bw)
+    # continuity at the switches (a switch point appears once, so compare the neighbours' change to a step)
+    assert np.max(np.abs(np.diff(lead[:, 1]))) < 0.5 * bw
+
+
+def test_model6_swing_ankle_ablation_welds_the_swinging_foot_only_while_it_swings():
+    from gaitladder.model.ablation import ablate
+    from gaitladder.model.ladder import build_model
+    m6 = build_model(6, mass_kg=80.0, height_m=1.8)
+    ab = ablate(m6, "swing_ankle")
+    assert ab.phase_welds == (("foot_flat", "swing_foot", "swing_shank"), ("heel_rise", "swing_foot", "swing_shank"))
+    full, _ = _coarse_stride_nlp(m6)
+    welded, _ = _coarse_stride_nlp(ab.model, phase_welds=ab.phase_welds)
+    points = sum(b[-1] for b in full.blocks if b[0] in ("foot_flat", "heel_rise"))
+    assert welded.lbg.size - full.lbg.size == points  # one weld row per point of the swing phases
+    # The swing ankle's moment is the weld's reaction there: no effort for it.
+    X = welded.nlp["x"]
+    x = np.array(welded.x0, dtype=float)
+    j = m6.moment_joints.index("swing_ankle")
+    e = ca.Function("e", [X], [welded.terms["effort"]])
+    base = float(e(x))
+    for name, Q, QD, QDD, TAU, LAM, rows, dur, P in welded.blocks:
+        idx, gain = _indices(X, TAU[j, :])
+        x[idx] += (500.0 if name in ("foot_flat", "heel_rise") else 0.0) / gain
+    assert float(e(x)) == pytest.approx(base, rel=1e-12)

@@ -24,8 +24,9 @@ def _predict_arguments(p):
     p.add_argument("--mechanisms", action="store_true",
                    help="predict the model and each ablation of it: DIR/full/, DIR/without_<mechanism>/ and the "
                         "table DIR/mechanisms.csv, .md")
-    p.add_argument("--start", choices=("fit", "winter"), default="fit",
-                   help="initial guess: a tracking fit of Winter's data (default) or Winter's data itself")
+    p.add_argument("--start", choices=("fit", "winter"), default=None,
+                   help="initial guess: a tracking fit of Winter's data (default of Models 1-5) or Winter's data "
+                        "itself (default of Model 6, whose prediction starts with its own continuation stage)")
     p.add_argument("--nodes", type=node_count, default=DEFAULT_NODES, metavar="K",
                    help=f"moment nodes per joint, {limits.MOMENT_NODES.text()} (default {DEFAULT_NODES})")
     p.add_argument("--max-iter", type=bounded(limits.MAX_ITER, option="--max-iter"), default=3000, metavar="N",
@@ -50,7 +51,8 @@ def run_predict(args, ui: Ui) -> int:
         limits.STRIDE_TIME_S.check(args.stride_time, where="--stride-time: ")
     model = build_subject_model(args)
     out = check_output_dir(args.out)
-    opts = PredictOptions(speed_mps=args.speed, start=args.start, n_nodes=args.nodes, max_iter=args.max_iter)
+    start = args.start or ("winter" if getattr(model, "swap_pairs", ()) else "fit")
+    opts = PredictOptions(speed_mps=args.speed, start=start, n_nodes=args.nodes, max_iter=args.max_iter)
     extra = {"subject": subject(args)[2], "prediction": True}
     if args.mechanisms:
         res = predict_mechanisms(out, model, options=opts, stride_time_s=args.stride_time, extra=extra,

@@ -1,18 +1,37 @@
-"""Prediction of the half stride of a swap model (Model 6): the stride fit's constraints with effort in place of tracking, and the mean speed.
+"""Prediction of the half stride of a swap model (Model 6): the stride fit's constraints with effort and force-rate costs in place of tracking, and the mean speed.
 
 The NLP is :mod:`gaitladder.fitting.stride`'s (contacts as pins with
 multipliers, unilateral and friction bounds, touch-down at rest, lift-off at
 zero load, the swap closing the half stride, free phase durations adding up to
-the half stride); a prediction changes two things:
+the half stride); a prediction changes these things:
 
-* the objective: effort ``E`` of :mod:`gaitladder.fitting.effort` (the time
-  mean of the squared joint moments over body mass, per joint; Simpson on each
-  phase's mesh) plus a smoothness term ``w_s / (m (P-1)) sum ((tau_{i+1} -
-  tau_i) / M)^2`` over consecutive collocation points (the stride NLP's moments
-  are point values, not spline nodes);
+* the objective, with ``M`` the body mass, ``BW`` the body weight, ``m`` the
+  actuated joints, ``T`` the half stride, Simpson/first-difference sums on each
+  phase's mesh of point spacing ``dt``:
+
+  - effort ``E = (1/T) int (1/m) sum_j (tau_j / M)^2 dt`` (:mod:`gaitladder.fitting.effort`);
+  - smoothness ``w_s / (m (P-1)) sum ((tau_{i+1} - tau_i) / M)^2`` over consecutive points;
+  - moment rate ``t_tau^2 (1/T) int (1/m) sum_j (dtau_j/dt / M)^2 dt`` (:data:`MOMENT_RATE_TIME_S`);
+  - GRF rate ``t_F^2 (1/T) int sum_feet (|dF/dt| / BW)^2 dt`` (:data:`FORCE_RATE_TIME_S`);
+
+  the rate terms are sums of ``(difference)^2 / dt`` with ``dt`` a decision variable (the phase durations are
+  free), so a transfer of the weight in an instant costs without bound. Squared joint moments alone price
+  force spikes at nothing: measured without the rate terms, both double supports shrink to the durations'
+  lower bound and the vertical GRF spikes to 290-480 % body weight (Winter: 125 %);
+* a foot's GRF is continuous across every switch, and a touching-down heel's
+  vertical force starts at zero (:meth:`_PredictStride._continuity`): the heel
+  pad is compliant (Winter's heel strike has no impulsive transient), so the
+  ground cannot load a landing foot in an instant;
 * the constraints added: the mean speed (the step -- the new stance foot's
   root position after the swap -- equals ``speed * T_half``) and the joint
-  ranges of :data:`gaitladder.fitting.predict.JOINT_RANGES_DEG` at every point.
+  ranges of :data:`gaitladder.fitting.predict.JOINT_RANGES_DEG` at every point;
+* an ablation's per-phase welds (:attr:`gaitladder.model.ablation.Ablation.phase_welds`: a joint held at
+  neutral in the phases named, its moment a reaction, not effort) and contacts released at the swap
+  (their vertical force zero at the swing heel strike).
+
+It is solved in two stages (a continuation): first without the continuity constraints and with a third of
+``t_F`` (converges in ~200 iterations from Winter's kinematics), then the full problem from there with a small
+initial barrier parameter; in one stage the full problem took ~1200 iterations to the same optimum.
 """
 from __future__ import annotations
 
@@ -26,36 +45,88 @@ import numpy as np
 from gaitladder.dynamics.swap import swap_function_p
 from gaitladder.fitting.effort import SMOOTHNESS_WEIGHT
 from gaitladder.fitting.predict import joint_ranges
-from gaitladder.fitting.stride import StrideFit, StrideOptions, _Stride, fit_stride, solve_stride
+from gaitladder.fitting.stride import DEFAULT_INTERVALS, StrideFit, StrideOptions, _Stride, fit_stride, solve_stride
+from gaitladder.frozen import FrozenMap
+from gaitladder.model.events import contacts_after
+
+MOMENT_RATE_TIME_S = 0.01
+"""``t_tau`` (s): a moment change over 10 ms costs as much as the moment itself -- the order of muscle
+activation time constants (10-20 ms, Zajac 1989), which keep a joint moment from jumping."""
+FORCE_RATE_TIME_S = 0.03
+"""``t_F`` (s): a foot's GRF change (in body weights) over 30 ms costs as a moment of 1 N*m/kg. Of the two
+values tried, 0.01 s let the loading peak reach ~200 % body weight; 0.03 s gives Winter's order (see README)."""
+PREDICTION_INTERVALS = FrozenMap({**dict(DEFAULT_INTERVALS), "loading": 8})
+"""The prediction's mesh: the stride fit's with 8 loading intervals (the landing heel's force rises from zero
+through the loading phase; 4 intervals resolve it with 9 points)."""
+WARM_MU_INIT = 1e-4
+"""IPOPT's initial barrier parameter of the second stage (started at the first stage's optimum)."""
 
 
 class _PredictStride(_Stride):
     """The stride NLP with the prediction's objective and constraints (module docstring)."""
 
-    def __init__(self, model, reference, opts, *, speed_mps: float, smoothness_weight: float, welded=None):
+    def __init__(self, model, reference, opts, *, speed_mps: float, smoothness_weight: float, welded=None,
+                 moment_rate_s: float = MOMENT_RATE_TIME_S, force_rate_s: float = FORCE_RATE_TIME_S,
+                 continuity: bool = True, phase_welds=(), release_at_swap: bool = False):
         self.speed_mps, self.smoothness_weight = float(speed_mps), float(smoothness_weight)
-        self.welded = welded
+        self.moment_rate_s, self.force_rate_s, self.continuity = float(moment_rate_s), float(force_rate_s), continuity
+        self.welded, self.phase_welds, self.release_at_swap = welded, tuple(phase_welds), release_at_swap
         super().__init__(model, reference, opts)
 
     def _build(self):
         super()._build()
-        model, T, m = self.model, self.T, self.m
+        model, T, m, bw = self.model, self.T, self.m, self.bw
         names = model.segment_names
         scale = float(model.total_mass_kg)  # N*m per N*m/kg
-        effort, diffs, g, lb, ub = 0, [], [], [], []
+        effort, mrate, frate, diffs, g, lb, ub = 0, 0, 0, [], [], [], []
+        prev = first = None
         for name, Q, QD, QDD, TAU, LAM, rows, duration, P in self.blocks:
             N = (P - 1) // 2
+            dt = duration / (P - 1)
             w = np.zeros(P)
             for i in range(N):
                 w[2 * i:2 * i + 3] += np.array([1.0, 4.0, 1.0]) / 6.0
-            integrand = ca.sum1((TAU / scale) ** 2) / m
-            effort = effort + ca.mtimes(integrand, ca.DM(w)) * (duration / N) / T
+            # A welded joint's moment is the weld's reaction, not a muscle's: no effort, no rate.
+            weld_joints = {model.segment(child).joint for ph, child, _ in self.phase_welds if ph == name}
+            keep = [j for j, jn in enumerate(model.moment_joints) if jn not in weld_joints]
+            tau = TAU[keep, :] / scale
+            effort = effort + ca.mtimes(ca.sum1(tau ** 2) / m, ca.DM(w)) * (duration / N) / T
+            mrate = mrate + ca.sumsqr(tau[:, 1:] - tau[:, :-1]) / dt / (m * T)
             diffs.append((TAU[:, 1:] - TAU[:, :-1]) / scale)
+            force = {f: [ca.MX.zeros(1, P), ca.MX.zeros(1, P)] for f in self.feet}
+            for j, (_, seg, _, ax) in enumerate(rows):
+                force[seg][0 if ax == "x" else 1] = force[seg][0 if ax == "x" else 1] - LAM[j, :] / bw
+            for f in self.feet:
+                for F in force[f]:
+                    frate = frate + ca.sumsqr(F[:, 1:] - F[:, :-1]) / dt / T
+            on = {seg for _, seg, _, _ in rows}
+            if self.continuity and prev is not None:
+                self._continuity(g, lb, ub, prev, (force, on), {f: f for f in self.feet})
+            first = first or (force, on)
+            prev = (force, on)
             for _, plus, minus, lo, hi in joint_ranges(model, welded=self.welded):
                 angle = Q[2 + names.index(plus), :] - (Q[2 + names.index(minus), :] if minus is not None else 0.0)
                 g.append(ca.vec(angle))
                 lb.append(np.full(P, lo))
                 ub.append(np.full(P, hi))
+            for ph, child, parent in self.phase_welds:
+                if ph == name:  # held at neutral: the same absolute angle as its parent (standing frames)
+                    g.append(ca.vec(Q[2 + names.index(child), :] - Q[2 + names.index(parent), :]))
+                    lb.append(np.zeros(P))
+                    ub.append(np.zeros(P))
+        if self.continuity:
+            self._continuity(g, lb, ub, prev, first, dict(zip(self.feet, self.feet[::-1])))
+        if self.release_at_swap:
+            # contacts the swing heel strike releases (an ablated model without heel rise: the stance heel)
+            # are unloaded by then, so no force jumps off the foot at the swap
+            last_t = model.transition_from(self.phases[-1])
+            after = set(contacts_after(model, last_t))
+            _, _, _, _, _, LAM, rows, _, P = self.blocks[-1]
+            for j, (_, seg, pt, ax) in enumerate(rows):
+                if ax == "y" and not any(c.segment == seg and c.point == pt for c in after):
+                    g.append(LAM[j, P - 1] / bw)
+                    lb.append(np.zeros(1))
+                    ub.append(np.zeros(1))
         D = ca.horzcat(*diffs)
         smooth = self.smoothness_weight * ca.sumsqr(D) / (m * D.shape[1])
         last = self.blocks[-1]
@@ -64,9 +135,29 @@ class _PredictStride(_Stride):
         g.append(qs[0] - self.speed_mps * T)  # the step over the half stride (the start's root x is 0)
         lb.append(np.zeros(1))
         ub.append(np.zeros(1))
-        self.terms = {"effort": effort, "smoothness": smooth}
-        self.nlp = {"x": self.nlp["x"], "f": effort + smooth, "g": ca.vertcat(self.nlp["g"], *g)}
+        self.terms = {"effort": effort, "smoothness": smooth, "moment_rate": self.moment_rate_s ** 2 * mrate,
+                      "force_rate": self.force_rate_s ** 2 * frate}
+        total = sum(self.terms.values())
+        self.nlp = {"x": self.nlp["x"], "f": total, "g": ca.vertcat(self.nlp["g"], *g)}
         self.lbg, self.ubg = np.concatenate([self.lbg, *lb]), np.concatenate([self.ubg, *ub])
+
+    def _continuity(self, g, lb, ub, before, after, same):
+        """Each foot's GRF continuous across a switch: the ``after`` phase's first point equals the ``before``
+        phase's last (``(forces, feet on the ground)`` pairs; ``same[f]``: f's name before, the swap relabels).
+
+        A foot on the ground on both sides: both axes. A foot touching down: its vertical force starts at zero
+        (friction then holds its horizontal force at zero too; constraining that as well would be a redundant
+        equality). A foot lifting off: nothing more (the lift-off constraint already zeroes its force).
+        """
+        (fb, on_b), (fa, on_a) = before, after
+        for f in self.feet:
+            b = same[f]
+            if f not in on_a:
+                continue
+            for a in ((0, 1) if b in on_b else (1,)):
+                g.append(fa[f][a][0] - fb[b][a][-1])
+                lb.append(np.zeros(1))
+                ub.append(np.zeros(1))
 
 
 @dataclass(frozen=True)
@@ -84,8 +175,11 @@ class StridePrediction:
     step_m : float
         The step (root x after the swap), m; ``step_m / half_stride_s`` is the achieved mean speed.
     half_stride_s : float
-    effort, smoothness, objective : float
+    effort, smoothness, moment_rate, force_rate, objective : float
+        The objective's terms (module docstring) and their sum (dimensionless).
     wall_time_s : float
+    stage_iterations : tuple of int
+        IPOPT iterations of the continuation's stages.
     """
 
     fit: StrideFit
@@ -95,39 +189,61 @@ class StridePrediction:
     half_stride_s: float
     effort: float
     smoothness: float
+    moment_rate: float
+    force_rate: float
     objective: float
     wall_time_s: float
+    stage_iterations: tuple = ()
 
     @property
     def com_speed_mps(self) -> float:
         """Mean speed of the periodic gait (every point of it, the centre of mass too), m/s."""
         return self.step_m / self.half_stride_s
 
+    @property
+    def double_support_s(self) -> float:
+        """Duration (s) of each of the stride's two double supports: the phases with both feet on the ground
+        (the swap makes the second the first with the legs exchanged)."""
+        edges = np.concatenate([[0.0], self.fit.switch_times_s, [self.half_stride_s]])
+        return float(sum(d for p, d in zip(self.fit.model.phases, np.diff(edges))
+                         if len({c.segment for c in p.contacts}) > 1))
+
 
 def predict_stride(model, reference, *, speed_mps: float, smoothness_weight: float = SMOOTHNESS_WEIGHT,
-                   start: str = "fit", options: StrideOptions | None = None, welded=None) -> StridePrediction:
+                   start: str = "fit", options: StrideOptions | None = None, welded=None, phase_welds=(),
+                   release_at_swap: bool = False, moment_rate_s: float = MOMENT_RATE_TIME_S,
+                   force_rate_s: float = FORCE_RATE_TIME_S) -> StridePrediction:
     """The effort-minimising half stride of ``model`` at ``speed_mps`` over ``reference``'s half stride.
 
     ``start="fit"``: from the tracking fit of ``reference`` (:func:`gaitladder.fitting.stride.fit_stride`);
     ``"winter"``: from the reference's own kinematics (the stride NLP's guess). ``welded``: an ablation's
-    welded segments, for the joint ranges (:func:`gaitladder.fitting.predict.joint_ranges`).
+    welded segments, for the joint ranges (:func:`gaitladder.fitting.predict.joint_ranges`); ``phase_welds``
+    and ``release_at_swap``: an ablation's per-phase welds and released contacts (module docstring).
+    ``options.intervals`` default :data:`PREDICTION_INTERVALS`.
     """
     if not (math.isfinite(speed_mps) and speed_mps > 0):
         raise ValueError(f"speed_mps must be a positive speed, got {speed_mps!r}")
-    opts = options or StrideOptions()
+    opts = options or StrideOptions(intervals=PREDICTION_INTERVALS)
     t0 = time.perf_counter()
     tracked = fit_stride(model, reference, options=opts) if start == "fit" else None
-    nlp = _PredictStride(model, reference, opts, speed_mps=speed_mps, smoothness_weight=smoothness_weight,
-                         welded=welded)
-    sol = solve_stride(nlp, opts, x0=None if tracked is None else tracked.x)
-    terms = ca.Function("terms", [nlp.nlp["x"]], [nlp.terms["effort"], nlp.terms["smoothness"], nlp.nlp["f"]])
-    effort, smooth, total = (float(v) for v in terms(sol.x))
+    common = dict(speed_mps=speed_mps, smoothness_weight=smoothness_weight, welded=welded,
+                  phase_welds=phase_welds, release_at_swap=release_at_swap, moment_rate_s=moment_rate_s)
+    # Stage 1 (continuation): no continuity, a third of the GRF-rate time.
+    easy = _PredictStride(model, reference, opts, force_rate_s=force_rate_s / 3.0, continuity=False, **common)
+    sol1 = solve_stride(easy, opts, x0=None if tracked is None else tracked.x)
+    nlp = _PredictStride(model, reference, opts, force_rate_s=force_rate_s, continuity=True, **common)
+    sol = solve_stride(nlp, opts, x0=sol1.x, ipopt_options={"ipopt.mu_init": WARM_MU_INIT})
+    terms = ca.Function("terms", [nlp.nlp["x"]], [nlp.terms[k] for k in ("effort", "smoothness", "moment_rate",
+                                                                          "force_rate")])
+    effort, smooth, mrate, frate = (float(v) for v in terms(sol.x))
     last = nlp.blocks[-1]
     step_fn = ca.Function("step", [nlp.nlp["x"]], [swap_function_p(nlp.eqs[-1], nlp.eqs[0])(
         last[1][:, -1], last[2][:, -1], ca.DM(nlp.eqs[-1].params))[0][0]])
     return StridePrediction(fit=sol, start=tracked, speed_mps=float(speed_mps), step_m=float(step_fn(sol.x)),
                             half_stride_s=float(reference.duration_s), effort=effort, smoothness=smooth,
-                            objective=total, wall_time_s=time.perf_counter() - t0)
+                            moment_rate=mrate, force_rate=frate, objective=effort + smooth + mrate + frate,
+                            wall_time_s=time.perf_counter() - t0,
+                            stage_iterations=(sol1.iterations, sol.iterations))
 
 
-__all__ = ["StridePrediction", "predict_stride"]
+__all__ = ["FORCE_RATE_TIME_S", "MOMENT_RATE_TIME_S", "PREDICTION_INTERVALS", "StridePrediction", "predict_stride"]

@@ -413,13 +413,14 @@ def fit_stride(model, reference, *, options: StrideOptions) -> StrideFit:
     return solve_stride(_Stride(model, reference, options), options)
 
 
-def solve_stride(nlp: "_Stride", options: StrideOptions, x0=None) -> StrideFit:
+def solve_stride(nlp: "_Stride", options: StrideOptions, x0=None, ipopt_options: dict | None = None) -> StrideFit:
     """Solve a built half-stride NLP (the tracking one, or another objective on the same constraints) from
-    ``x0`` (default the NLP's own guess) and unpack it."""
+    ``x0`` (default the NLP's own guess) and unpack it. ``ipopt_options``: extra solver options (e.g. a warm
+    start's ``ipopt.mu_init``), added to the defaults."""
     model = nlp.model
     solver = ca.nlpsol("stride", "ipopt", nlp.nlp, {
         "ipopt.tol": options.tol, "ipopt.max_iter": options.max_iter, "ipopt.print_level": 0, "print_time": False,
-        "ipopt.linear_solver": "mumps", "ipopt.mu_strategy": "adaptive", "ipopt.sb": "yes"})
+        "ipopt.linear_solver": "mumps", "ipopt.mu_strategy": "adaptive", "ipopt.sb": "yes", **(ipopt_options or {})})
     t0 = time.perf_counter()
     sol = solver(x0=nlp.x0 if x0 is None else x0, lbx=nlp.lbx, ubx=nlp.ubx, lbg=nlp.lbg, ubg=nlp.ubg)
     elapsed = time.perf_counter() - t0

@@ -18,6 +18,22 @@ new code. Two transforms cover the mechanisms of the ladder:
 :func:`ablate` applies the transform of a named mechanism (:data:`MECHANISMS`)
 and returns an :class:`Ablation`, which also maps the ablated model's angles
 back onto every segment of the original (:meth:`Ablation.expand_angles`).
+
+A swap model (Model 6: half a stride closed by exchanging the legs) plays both
+legs in both roles, so a whole-model weld of one leg's joint would break the
+swap. Its ablations are therefore per phase:
+
+* ``heel_rise`` (:func:`hold_stance_foot_flat`): the single-support phase in
+  which the stance heel has left the ground is dropped; the swing heel strike
+  ends foot flat, and the stance heel, released at that swap, must be unloaded
+  by then (:attr:`Ablation.release_at_swap`). The trailing foot of the next
+  double support then rolls on its MTP as in the full model (a toe-off
+  releases one contact at a time; a flat foot cannot leave the ground at once);
+* ``swing_ankle``: the description is unchanged; in every phase in which the
+  swing foot touches nothing, the foot is held at neutral to its shank
+  (:attr:`Ablation.phase_welds`; the ankle moment is then the weld's reaction,
+  not effort). Through the swap this is whichever leg swings;
+* ``knees``: both knees welded (both legs' joints alike, the swap stays valid).
 """
 from __future__ import annotations
 
@@ -47,12 +63,20 @@ class Ablation:
         The transformed description (named ``<original>_without_<mechanism>``).
     welded : mapping of str to str
         Each segment merged away -> the segment of ``model`` it now moves with (same absolute angle).
+    phase_welds : tuple of (phase, child, parent)
+        Joints held at neutral (child and parent at the same absolute angle) only in the phase named (a swap
+        model's swing ankle); the description keeps the segments.
+    release_at_swap : bool
+        Contacts that the swap transition releases must carry no vertical force at it (a swap model without
+        heel rise: the stance heel).
     """
 
     mechanism: str
     original: ModelDescription
     model: ModelDescription
     welded: FrozenMap
+    phase_welds: tuple = ()
+    release_at_swap: bool = False
 
     def expand_angles(self, angles_rad) -> np.ndarray:
         """Angles of every segment of the original from the ablated model's angles.
@@ -160,6 +184,42 @@ def hold_feet_flat(model: ModelDescription, *, name: str | None = None) -> Model
     return replace(model, name=name or model.name, phases=kept, transitions=transitions)
 
 
+def hold_stance_foot_flat(model: ModelDescription, *, name: str | None = None) -> ModelDescription:
+    """A swap model without the phases in which the stance foot is on the ground without its heel (heel rise).
+
+    The transition out of a dropped phase starts from the phase before it instead (Model 6: the swing heel
+    strike ends foot flat). Raises ValueError when there is no such phase.
+    """
+    foot = model.foot_contact
+    if foot is None:
+        raise ValueError(f"model {model.name} has no stance foot; there is no heel rise to remove")
+    def heel_up(p):
+        pts = {c.point for c in p.contacts if c.segment == foot.segment}
+        return bool(pts) and "heel" not in pts
+    dropped = {p.name for p in model.phases if heel_up(p)}
+    if not dropped:
+        raise ValueError(f"model {model.name}: no phase has its stance heel off the ground; there is no heel rise "
+                         f"to remove")
+    kept = tuple(p for p in model.phases if p.name not in dropped)
+    into = {t.to_phase: t.from_phase for t in model.transitions if t.to_phase in dropped}
+    transitions = []
+    for t in model.transitions:
+        if t.to_phase in dropped:
+            continue
+        if t.from_phase in dropped:
+            src = into[t.from_phase]
+            while src in dropped:
+                src = into[src]
+            t = replace(t, from_phase=src)
+        transitions.append(t)
+    return replace(model, name=name or model.name, phases=kept, transitions=tuple(transitions))
+
+
+def _swing_phases(model: ModelDescription, foot: str) -> tuple:
+    """Phases in which segment ``foot`` touches nothing."""
+    return tuple(p.name for p in model.phases if not any(c.segment == foot for c in p.contacts))
+
+
 def _knee_segments(model: ModelDescription) -> tuple:
     """Segments whose inboard joint is a knee (``*_knee``), outermost first (so chains weld in order)."""
     return tuple(s.name for s in reversed(model.segments) if s.joint.endswith("knee"))
@@ -174,10 +234,20 @@ def ablate(model: ModelDescription, mechanism: str) -> Ablation:
         raise ValueError(f"unknown mechanism {mechanism!r}; choose one of {', '.join(MECHANISMS)}")
     name = f"{model.name}_without_{mechanism}"
     if getattr(model, "swap_pairs", ()) and mechanism != "knees":
-        # Both legs of a swap model play both roles over the stride: locking one leg's ankle, or holding only
-        # the stance foot flat, breaks the left-right swap that closes the half stride.
-        raise ValueError(f"model {model.name} closes its half stride by a left-right swap; the {mechanism} "
-                         f"ablation of a swap model is not built (knees is)")
+        # Both legs of a swap model play both roles over the stride: its ablations are per phase (docstring).
+        if mechanism == "heel_rise":
+            return Ablation(mechanism=mechanism, original=model, model=hold_stance_foot_flat(model, name=name),
+                            welded=FrozenMap({}), release_at_swap=True)
+        feet = [s for s in model.segments if s.joint == "swing_ankle"]
+        if not feet:
+            raise ValueError(f"model {model.name} has no swing ankle joint to lock")
+        foot = feet[0]
+        welds = tuple((ph, foot.name, foot.parent) for ph in _swing_phases(model, foot.name))
+        if not welds:
+            raise ValueError(f"model {model.name}: its swing foot is on the ground in every phase; there is no "
+                             f"swing to lock its ankle in")
+        return Ablation(mechanism=mechanism, original=model, model=replace(model, name=name), welded=FrozenMap({}),
+                        phase_welds=welds)
     welded = {}
     if mechanism == "heel_rise":
         out = hold_feet_flat(model, name=name)
@@ -200,4 +270,4 @@ def ablate(model: ModelDescription, mechanism: str) -> Ablation:
     return Ablation(mechanism=mechanism, original=model, model=out, welded=FrozenMap(welded))
 
 
-__all__ = ["Ablation", "MECHANISMS", "ablate", "hold_feet_flat", "weld"]
+__all__ = ["Ablation", "MECHANISMS", "ablate", "hold_feet_flat", "hold_stance_foot_flat", "weld"]

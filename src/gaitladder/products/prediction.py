@@ -180,7 +180,8 @@ def predict_stride_summary(pred, *, reference, original_reference, ablation=None
 
     As :func:`predict_summary` where it applies (``speed_mps``, ``com_speed_mps``, ``objective``,
     ``vs_winter`` with ``grf_features`` and ``winter_grf_features`` of the total vertical GRF over the half
-    stride), plus ``step_m``, ``half_stride_s``, and under ``vs_winter`` the joint and segment angle RMS of
+    stride), plus ``step_m``, ``half_stride_s``, ``double_support_s`` (each of the two) and its % of the stride,
+    the continuation's ``stage_iterations``, and under ``vs_winter`` the joint and segment angle RMS of
     both legs and the stride fit's GRF RMS per foot and in total (% body weight).
     """
     from gaitladder.fitting.stride import stride_tracking
@@ -192,7 +193,11 @@ def predict_stride_summary(pred, *, reference, original_reference, ablation=None
         "speed_mps": pred.speed_mps, "com_speed_mps": pred.com_speed_mps, "resim_com_speed_mps": None,
         "step_m": pred.step_m, "half_stride_s": pred.half_stride_s, "stride_time_s": 2.0 * pred.half_stride_s,
         "duration_s": pred.half_stride_s,
-        "objective": {"total": pred.objective, "effort": pred.effort, "smoothness": pred.smoothness},
+        "objective": {"total": pred.objective, "effort": pred.effort, "smoothness": pred.smoothness,
+                      "moment_rate": pred.moment_rate, "force_rate": pred.force_rate},
+        "double_support_s": pred.double_support_s,
+        "double_support_stride_pct": 100.0 * pred.double_support_s / (2.0 * pred.half_stride_s),
+        "stage_iterations": list(pred.stage_iterations),
         "start": "fit" if pred.start is not None else "winter",
         "start_fit": None if pred.start is None else {"success": pred.start.success,
                                                       "message": pred.start.message},

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Callable
 
 from gaitladder.fitting.predict import PredictOptions, predict
+from gaitladder.frozen import FrozenMap
 from gaitladder.model.ablation import MECHANISMS, Ablation, ablate
 from gaitladder.model.description import ModelDescription
 from gaitladder.products.prediction import predict_summary
@@ -75,15 +76,19 @@ def run_prediction(model: ModelDescription, *, options: PredictOptions, stride_t
     ref = original_ref if ab is None else model_reference(target, table=table, timing="natural")
     name = "full" if ab is None else f"without_{mechanism}"
     if getattr(model, "swap_pairs", ()):
-        from gaitladder.fitting.predict_stride import predict_stride
-        from gaitladder.fitting.stride import StrideOptions
+        from gaitladder.fitting.predict_stride import PREDICTION_INTERVALS, predict_stride
+        from gaitladder.fitting.stride import DEFAULT_SWITCH_PCT, StrideOptions
         from gaitladder.products.prediction import predict_stride_summary
         say = progress or (lambda msg: None)
         say(f"{target.name}: half-stride prediction ({ref.duration_s:g} s) at {options.speed_mps:g} m/s, start "
             f"{options.start}")
+        phases = [p.name for p in target.phases]
+        sopts = StrideOptions(max_iter=options.max_iter, switch_guess_pct=DEFAULT_SWITCH_PCT[:len(phases) - 1],
+                              intervals=FrozenMap({k: v for k, v in PREDICTION_INTERVALS.items() if k in phases}))
         pred = predict_stride(target, ref, speed_mps=options.speed_mps, smoothness_weight=options.smoothness_weight,
-                              start=options.start, options=StrideOptions(max_iter=options.max_iter),
-                              welded=None if ab is None else ab.welded)
+                              start=options.start, options=sopts, welded=None if ab is None else ab.welded,
+                              phase_welds=() if ab is None else ab.phase_welds,
+                              release_at_swap=ab is not None and ab.release_at_swap)
         say(f"{target.name}: {pred.fit.message}, effort {pred.effort:.4g}, {pred.wall_time_s:.1f} s")
         summary = predict_stride_summary(pred, reference=ref, original_reference=original_ref, ablation=ab)
         return PredictionRun(name=name, result=pred, ablation=ab, summary=summary, reference=ref)
