@@ -7,9 +7,10 @@ Figures printed (wall times):
   IPOPT solve, mesh refinements included, run again);
 * IPOPT's status, the objective and the achieved mean speed of the last.
 
-Model 6 predicts the half stride (its tracking fit, the start, included in the time).
+Model 6 predicts the half stride (default start: Winter's kinematics, then the two-stage continuation; with
+``--start fit`` its tracking fit is included in the time).
 
-Run: ``python benchmarks/predict.py [--model 5] [--speed 0.86] [--repeats 3] [--start fit]``.
+Run: ``python benchmarks/predict.py [--model 5] [--speed 0.86] [--repeats 3] [--start fit|winter]``.
 """
 from __future__ import annotations
 
@@ -34,7 +35,8 @@ def main(argv=None) -> int:
                    help="m/s (default 0.86, Winter's kinematics on Model 5's single support; Model 6: 1.325, "
                         "Winter's walking speed)")
     p.add_argument("--repeats", type=int, default=3)
-    p.add_argument("--start", choices=("fit", "winter"), default="fit")
+    p.add_argument("--start", choices=("fit", "winter"), default=None,
+                   help="default as the CLI: fit (Models 1-5), winter (Model 6)")
     p.add_argument("--without", default=None)
     args = p.parse_args(argv)
     for line in machine_lines():
@@ -42,6 +44,8 @@ def main(argv=None) -> int:
     if args.speed is None:
         args.speed = 1.325 if args.model == 6 else 0.86
     model = build_model(args.model, **PAPER_SUBJECT)
+    if args.start is None:
+        args.start = "winter" if getattr(model, "swap_pairs", ()) else "fit"
     opts = PredictOptions(speed_mps=args.speed, start=args.start)
 
     def once():
@@ -60,7 +64,9 @@ def main(argv=None) -> int:
           f"median of {len(times)} more {statistics.median(times):.1f} s (min {min(times):.1f}, max {max(times):.1f})"
           f"; target <= 60 s")
     print(f"  last: {s['solver_status']}, objective {s['objective']['total']:.5g} (effort "
-          f"{s['objective']['effort']:.5g}), mean speed {s['com_speed_mps']:.4g} m/s")
+          f"{s['objective']['effort']:.5g}), mean speed {s['com_speed_mps']:.4g} m/s"
+          + (f", stage iterations {s['stage_iterations']}, double support {s['double_support_stride_pct']:.1f} % "
+             f"of the stride each" if "stage_iterations" in s else ""))
     return 0
 
 
