@@ -299,8 +299,12 @@ def test_model6_without_heel_rise_prediction_transfers_the_weight_softly():
     assert fit.foot_cop_x_m["stance_foot"][-1] == pytest.approx(mtp[0], abs=1e-6)
     # through the swap: the trailing foot starts with the stance foot's end force
     np.testing.assert_allclose(trail[0], lead[-1], atol=1e-6 * bw)
-    # continuity at the switches (a switch point appears once, so compare the neighbours' change to a step)
-    assert np.max(np.abs(np.diff(lead[:, 1]))) < 0.5 * bw
+    # continuity at the switches: a switch point appears once, so a force jump there would show as a large change
+    # between the switch point and its neighbours (the landing's own rise, from zero at touch-down, is not a switch)
+    steps = np.abs(np.diff(lead[:, 1]))
+    switches = [i for i in range(1, len(fit.phase) - 1) if fit.phase[i] != fit.phase[i + 1]]
+    assert switches
+    assert max(max(steps[i - 1], steps[i]) for i in switches) < 0.5 * bw
 
 
 def test_model6_swing_ankle_ablation_welds_the_swinging_foot_only_while_it_swings():

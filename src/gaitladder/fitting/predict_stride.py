@@ -73,6 +73,13 @@ class _PredictStride(_Stride):
         self.welded, self.phase_welds, self.release_at_swap = welded, tuple(phase_welds), release_at_swap
         super().__init__(model, reference, opts)
 
+    def _multiplier_guess(self, rows, t):
+        """Zero multipliers: the tracking fit's start from the reference's per-foot GRF is not the prediction's.
+        Measured on a coarse half stride (2, 2, 4, 4 intervals, 1.2 m/s, from Winter's kinematics): from zero
+        the two stages converge in 78 and 94 iterations; from the reference's GRF the second stage stops at its
+        500-iteration limit."""
+        return np.zeros((len(rows), len(t)))
+
     def _build(self):
         super()._build()
         model, T, m, bw = self.model, self.T, self.m, self.bw
