@@ -65,6 +65,10 @@ WARM_MU_INIT = 1e-4
 class _PredictStride(_Stride):
     """The stride NLP with the prediction's objective and constraints (module docstring)."""
 
+    # Measured: with the contact forces as multiplier bounds, the default-mesh Model 6 prediction ran over 11 min
+    # (not finished) against 116 s with constraint rows, at the same objective and starts.
+    contact_forces_as_bounds = False
+
     def __init__(self, model, reference, opts, *, speed_mps: float, smoothness_weight: float, welded=None,
                  moment_rate_s: float = MOMENT_RATE_TIME_S, force_rate_s: float = FORCE_RATE_TIME_S,
                  continuity: bool = True, phase_welds=(), release_at_swap: bool = False):

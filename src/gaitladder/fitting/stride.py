@@ -167,6 +167,11 @@ def _feet(model) -> tuple:
 class _Stride:
     """The NLP of a half stride (one subject: the equations with its numbers bound)."""
 
+    contact_forces_as_bounds = True
+    """Unilateral contact and lift-off as bounds on the multipliers (the tracking fit: 60 IPOPT iterations on
+    Winter's stride against 149 with them as constraint rows, same optimum); False: as constraint rows, the form
+    the prediction's objective and continuation were tuned with."""
+
     def __init__(self, model, reference, opts: StrideOptions):
         self.model, self.ref, self.opts = model, reference, opts
         self.phases = tuple(p.name for p in model.phases)
@@ -252,7 +257,10 @@ class _Stride:
             TAU = self._var((m, P), -6.0, 6.0, self.ref.at(tg)[2].T / tau_scale) * tau_scale
             rows = contact_rows(model, name)
             r = len(rows)
-            lam_lb, lam_ub, released = self._multiplier_bounds(name, rows, P)
+            if self.contact_forces_as_bounds:
+                lam_lb, lam_ub, released = self._multiplier_bounds(name, rows, P)
+            else:
+                lam_lb, lam_ub, released = np.full((r, P), -np.inf), np.full((r, P), np.inf), set()
             LAM = self._var((r, P), lam_lb, lam_ub, np.clip(self._multiplier_guess(rows, tg), lam_lb, lam_ub)) * self.bw
             # dynamics with multipliers, at acceleration level
             res = eq.contact_implicit.map(P)(Q, QD, QDD, TAU, LAM)
@@ -278,6 +286,8 @@ class _Stride:
             for j, (_, seg, _, ax) in enumerate(rows):
                 force = -LAM[j, :]
                 if ax == "y":
+                    if not self.contact_forces_as_bounds:
+                        self._ineq(force / self.bw, 0.0, np.inf)
                     fy[seg] = fy[seg] + force
                 else:
                     fx[seg] = fx[seg] + force
@@ -310,7 +320,12 @@ class _Stride:
                     c = new_contact(model, t)
                     self._landing(eq, Q[:, 0], QD[:, 0], c, axes=("y",) if self._second_on_segment(name, c) else
                                   ("x", "y"))
-            # lift-off at the end of the phase: the released multipliers' bounds (_multiplier_bounds)
+            # lift-off at the end of the phase: the released multipliers' bounds (_multiplier_bounds), or a row
+            t = model.transition_from(name)
+            if not self.contact_forces_as_bounds and t.event == TOE_OFF and not t.swap:
+                c = lost_contact(model, t)
+                j = [i for i, (_, sg, pt, ax) in enumerate(rows) if sg == c.segment and pt == c.point and ax == "y"]
+                self._eq(LAM[j[0], P - 1] / self.bw)
             # cost: Simpson quadrature of the tracking integrand over time / T
             tpts = ca.vertcat(*[t0 + durations[k] * i / (P - 1) for i in range(P)]).T
             refv = refun(tpts)  # (S + 4, P)
