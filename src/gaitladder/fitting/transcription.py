@@ -208,13 +208,18 @@ CACHE_SIZE = 48
 
 def compiled(key: tuple, build: Callable[[], CompiledNLP]) -> CompiledNLP:
     """The cached compiled NLP of ``key`` (model structure, phases, options that shape the NLP, mesh), built once."""
-    hit = _CACHE.get(key)
+    return _lru(_CACHE, CACHE_SIZE, key, build)
+
+
+def _lru(cache: OrderedDict, size: int, key, build: Callable):
+    """``cache[key]``, built by ``build()`` when missing; the least recently used entries beyond ``size`` dropped."""
+    hit = cache.get(key)
     if hit is None:
-        hit = _CACHE[key] = build()
-        while len(_CACHE) > CACHE_SIZE:
-            _CACHE.popitem(last=False)
+        hit = cache[key] = build()
+        while len(cache) > size:
+            cache.popitem(last=False)
     else:
-        _CACHE.move_to_end(key)
+        cache.move_to_end(key)
     return hit
 
 
@@ -237,14 +242,7 @@ def shared(key: tuple, build: Callable[[], ca.Function]) -> ca.Function:
     functions it generates on the instance (while a solver that uses them lives), so a new NLP (a new switch
     bracket, a new subject's fresh phase plan) then generates no derivative of the dynamics, cost or events.
     """
-    hit = _SHARED.get(key)
-    if hit is None:
-        hit = _SHARED[key] = build()
-        while len(_SHARED) > SHARED_SIZE:
-            _SHARED.popitem(last=False)
-    else:
-        _SHARED.move_to_end(key)
-    return hit
+    return _lru(_SHARED, SHARED_SIZE, key, build)
 
 
 def mapped(key: tuple, fn: ca.Function, args: list, n_columns: int) -> list:
