@@ -5,7 +5,7 @@ and left, Schreiber & Moissenet C1 right and left), all five models. The timing 
 ``paper`` for all: Schreiber & Moissenet's slowest walk has 0.9 s of single support, which
 the models cannot be re-simulated over at its own timing (see test_trial_reproduce.py).
 One start per fit and Models 1-3 keep it to about a minute; ``GAITLADDER_SLOW=1`` runs all five
-models (about 4 min on 2 busy cores), as quoted in the README.
+models (about 4 min on 2 busy cores).
 """
 from __future__ import annotations
 

@@ -52,7 +52,7 @@ def test_ladder_on_a_real_trial_converges_resimulates_and_tracks(tmp_path, name,
 @pytest.mark.skipif(not os.environ.get("GAITLADDER_SLOW"), reason="about 3 min; set GAITLADDER_SLOW=1 to run")
 @pytest.mark.xfail(strict=True, reason="0.90 s of single support (walking at 0.39 m/s) cannot be re-simulated "
                                        "within 0.1 deg: the forward simulation of the unstable single-support "
-                                       "models diverges over that horizon (see the README)")
+                                       "models diverges over that horizon (see docs/trials.md)")
 def test_schreiber_slow_trial_at_its_own_timing_resimulates(tmp_path):
     result, rows = _ladder(tmp_path, SCHREIBER.name, None)
     assert all(dev <= 0.1 for _, dev, _, _ in rows.values())

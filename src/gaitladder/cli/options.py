@@ -51,7 +51,7 @@ def add_stride_time_option(p: argparse.ArgumentParser, *, of: str = "", default_
 def add_reference_options(p: argparse.ArgumentParser) -> None:
     """``--reference FILE`` (a gait table or trial instead of Winter's) and the ``--stride-time`` of that file."""
     p.add_argument("--reference", metavar="FILE",
-                   help="your own gait table or gait trial (CSV, see the README; 'gaitladder trial' makes one) "
+                   help="your own gait table or gait trial (CSV, see docs/reference.md; 'gaitladder trial' makes one) "
                         "instead of Winter's 1991 data; a trial's mass and height are the defaults of "
                         "--mass/--height")
     add_stride_time_option(p, of=" of --reference",

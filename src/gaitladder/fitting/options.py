@@ -61,7 +61,7 @@ class FitOptions:
     track_stance_foot : bool
         Whether the stance foot angle is a tracking target. Off by default: the
         foot is held flat in foot flat while Winter's joint angles put it at
-        about -5 deg there (see the README), so tracking it would only reward an
+        about -5 deg there (see docs/reference.md), so tracking it would only reward an
         early heel rise; its RMS is still reported.
     """
 

@@ -54,7 +54,8 @@ MOMENT_RATE_TIME_S = 0.01
 activation time constants (10-20 ms, Zajac 1989), which keep a joint moment from jumping."""
 FORCE_RATE_TIME_S = 0.03
 """``t_F`` (s): a foot's GRF change (in body weights) over 30 ms costs as a moment of 1 N*m/kg. Of the two
-values tried, 0.01 s let the loading peak reach ~200 % body weight; 0.03 s gives Winter's order (see README)."""
+values tried, 0.01 s let the loading peak reach ~200 % body weight; 0.03 s gives Winter's order
+(see docs/prediction.md)."""
 PREDICTION_INTERVALS = FrozenMap({**dict(DEFAULT_INTERVALS), "loading": 8})
 """The prediction's mesh: the stride fit's with 8 loading intervals (the landing heel's force rises from zero
 through the loading phase; 4 intervals resolve it with 9 points)."""

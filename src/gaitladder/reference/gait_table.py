@@ -184,7 +184,7 @@ def load_winter1991() -> GaitTable:
 
 
 def load_gait_table(path, *, stride_time_s: float | None = None) -> GaitTable:
-    """A user's gait table (CSV in the Winter column format; see the README). Raises GaitTableError.
+    """A user's gait table (CSV in the Winter column format; see docs/reference.md). Raises GaitTableError.
 
     The stride time (s) is ``stride_time_s`` if given, else a ``# stride_time_s = ...``
     comment in the file, else Winter's 1.1396 s.
@@ -194,7 +194,7 @@ def load_gait_table(path, *, stride_time_s: float | None = None) -> GaitTable:
             lines = fh.read().splitlines()
     except UnicodeDecodeError:
         raise GaitTableError(f"reference file {path} is not a text file (not UTF-8); give a CSV gait table "
-                             "(see the README)") from None
+                             "(see docs/reference.md)") from None
     except IsADirectoryError:
         raise GaitTableError(f"reference file {path} is a directory; give the path of a CSV gait table") from None
     except OSError as exc:

@@ -1,6 +1,6 @@
 """The file formats moments.csv, initial_state.json, trajectory.csv and summary.json: their writers and validating readers.
 
-Formats (also in the README):
+Formats (also in docs/formats.md):
 
 ``moments.csv``
     Header ``t_s`` then one ``<joint>_moment_Nm`` column per actuated joint of
