@@ -63,3 +63,27 @@ def test_a_bad_shared_value_is_one_line_and_exit_2(capsys, tmp_path, command, op
 def test_a_bad_node_count_is_one_line_and_exit_2(capsys, tmp_path, command):
     one_line(*run(capsys, command, *REQUIRED[command], "--out", tmp_path / "o", "--nodes", "3"), "node count",
              "4 to 201")
+
+
+MULTISTART = {"fit": ["fit", "--model", "4"], "reproduce": ["reproduce"], "cohort": ["cohort", "m.csv"]}
+
+
+def test_fit_reproduce_and_cohort_read_seed_and_starts_alike():
+    got = {c: _values(build_parser().parse_args([*argv, "--out", "o", "--seed", "7", "--starts", "1000"]),
+                      ("seed", "starts")) for c, argv in MULTISTART.items()}
+    assert got["fit"] == got["reproduce"] == got["cohort"] == {"seed": 7, "starts": 1000}
+
+
+@pytest.mark.parametrize("command", sorted(MULTISTART))
+@pytest.mark.parametrize("option, value, words", [
+    ("--starts", "0", ("starts", "1 to 1000")),
+    ("--starts", "1001", ("starts", "1 to 1000")),
+    ("--seed", "-1", ("seed", "0 to")),
+    ("--seed", "1.5", ("seed",)),
+])
+def test_a_bad_seed_or_starts_is_the_same_one_line_refusal_everywhere(capsys, tmp_path, command, option, value,
+                                                                     words):
+    """One rule (cli.options.add_multistart_options): the cohort once took --starts 5000 that fit refused."""
+    out = tmp_path / "out"
+    one_line(*run(capsys, *MULTISTART[command], "--out", out, option, value), *words)
+    assert not out.exists()

@@ -8,6 +8,7 @@ import sys
 
 from gaitladder.cli.main import (EXIT_OK, Ui, _int_at_least, _model_number, add_out_argument, add_timing_argument,
                                  subcommand)
+from gaitladder.cli.options import add_multistart_options
 from gaitladder.errors import InputError
 
 EXIT_SOME_FAILED = 3
@@ -48,9 +49,7 @@ def _cohort_arguments(p):
     add_timing_argument(p, default=None,
                         help="paper: single support onto 0.36 s; natural: the stride's own seconds (default: "
                              "natural for a gait trial or C3D, paper for a plain gait table)")
-    p.add_argument("--seed", type=_int_at_least("seed", 0), default=0, help="seed of the multi-start (default 0)")
-    p.add_argument("--starts", type=_int_at_least("starts", 1), default=16,
-                   help="trial points of each fit's global stage (default 16)")
+    add_multistart_options(p, starts_default=16, of=" of each fit")
     p.add_argument("--no-figures", action="store_true", help="skip the grf_model<N>.png figures")
 
 

@@ -1,4 +1,4 @@
-"""The options the fitting commands (``fit``, ``reproduce``, ``predict``, ``simulate``) share: one declaration each.
+"""The options the fitting commands (``fit``, ``reproduce``, ``predict``, ``simulate``, ``cohort``) share: one declaration each.
 
 Each option's type (its plausible range from :mod:`gaitladder.storage.limits`),
 metavar, default and help text are written here once; a command that words
@@ -58,15 +58,21 @@ def add_reference_options(p: argparse.ArgumentParser) -> None:
                            default_said="default: a '# stride_time_s = ...' line in the file, else Winter's 1.1396 s")
 
 
+def add_multistart_options(p: argparse.ArgumentParser, *, starts_default: int, of: str = "") -> None:
+    """``--seed`` and ``--starts``: the multi-start's seed and trial points, in :data:`limits.SEED` and
+    :data:`limits.STARTS` (one rule for ``fit``, ``reproduce`` and ``cohort``; ``of`` says whose global stage)."""
+    p.add_argument("--seed", type=bounded(limits.SEED, option="--seed"), default=0,
+                   help="seed of the multi-start (default 0)")
+    p.add_argument("--starts", type=bounded(limits.STARTS, option="--starts"), default=starts_default,
+                   help=f"trial points of the global stage{of}, scored by forward simulation; the local solver "
+                        f"starts from the best ({limits.STARTS.text()}; default {starts_default})")
+
+
 def add_fit_options(p: argparse.ArgumentParser, *, starts_default: int) -> None:
     """The options ``fit`` and ``reproduce`` share: method, seed, starts, timing, weighting, reference, subject."""
     p.add_argument("--method", type=_method, default="collocation",
                    help="default: direct collocation (implicit dynamics); shooting: single shooting")
-    p.add_argument("--seed", type=bounded(limits.SEED, option="--seed"), default=0,
-                   help="seed of the multi-start (default 0)")
-    p.add_argument("--starts", type=bounded(limits.STARTS, option="--starts"), default=starts_default,
-                   help=f"trial points of the global stage, scored by forward simulation; the local solver "
-                        f"starts from the best ({limits.STARTS.text()}; default {starts_default})")
+    add_multistart_options(p, starts_default=starts_default)
     add_max_iter_option(p, default=None, result="fit", per=" of each local solve")
     add_timing_argument(p, default=None,
                         help="paper: single support onto 0.36 s (the default for Winter's or a plain table); "
