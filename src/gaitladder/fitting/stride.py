@@ -1,7 +1,8 @@
 """The half-stride tracking fit of a swap model (Model 6): multi-phase Hermite-Simpson collocation with contact multipliers, unilateral and friction constraints, and the swap periodicity.
 
 Each phase of the half stride (``loading``, ``flat_double``, ``foot_flat``,
-``heel_rise``) has its own mesh of ``intervals[k]`` equal intervals and a free
+``heel_rise``; ``heel_single`` instead of ``flat_double`` for a subject whose
+other foot leaves before the stance foot is flat, :func:`stride_order`) has its own mesh of ``intervals[k]`` equal intervals and a free
 duration; the durations add up to the reference's half stride, so the switch
 times are decision variables. At every point the decision variables are
 ``q, q', q''`` (root position m, segment angles rad), the joint moments
@@ -68,6 +69,8 @@ against the constraints in IPOPT's steps; measured on Winter's stride from three
 instead of 88-115 (factor 10: 66-87, 1000: 31-174)."""
 DEFAULT_SWITCH_PCT = (8.0, 12.0, 34.0)
 """Initial guess of the switch times, % of the stride: foot flat, contralateral toe-off, heel rise."""
+PHASE_ORDERS = ("events", "flat_first", "toe_off_first")
+"""``StrideOptions.phase_order``: from the reference's events (:func:`stride_order`), or either order as given."""
 
 
 @dataclass(frozen=True)
@@ -90,6 +93,11 @@ class StrideOptions:
     tol : float
         IPOPT tolerance.
     max_iter : int
+    phase_order : {"events", "flat_first", "toe_off_first"}
+        The order of the stance foot flat and the other foot's toe-off (:func:`gaitladder.model.ladder.stride_with_order`).
+        ``"events"`` (default): the reference's own, :func:`stride_order` -- Winter's and any reference whose foot
+        is flat first keep the built Model 6 and ``switch_guess_pct``; one whose other foot leaves first fits the
+        ``toe_off_first`` sequence, its switches guessed at its own events.
     reference_points : {"resample", "own"}
         How the cost reads the reference between its points: ``"resample"`` (default) a not-a-knot cubic spline
         onto 101 points of the half stride, then linear; ``"own"`` linear through the reference's own points, so
@@ -106,8 +114,11 @@ class StrideOptions:
     tol: float = 1e-6
     max_iter: int = 500
     reference_points: str = "resample"
+    phase_order: str = "events"
 
     def __post_init__(self):
+        if self.phase_order not in PHASE_ORDERS:
+            raise ValueError(f"phase_order must be one of {', '.join(PHASE_ORDERS)}, got {self.phase_order!r}")
         if self.reference_points not in ("resample", "own"):
             raise ValueError(f"reference_points must be 'resample' or 'own', got {self.reference_points!r}")
 
@@ -463,8 +474,47 @@ def stride_tracking(fit: StrideFit, reference) -> dict:
     return out
 
 
+def reference_events_pct(reference) -> tuple[float, float]:
+    """(stance foot flat, other foot's toe-off) of a Model 6 reference, % of the stride.
+
+    Foot flat: the first time the reference's stance foot angle (its heel -> toe line from the standing neutral,
+    rad) reaches 0, where the model's foot, with its heel and MTP at one height, lies flat; NaN if it never does
+    in the half stride. Toe-off: a gait trial's own event (``contralateral_toe_off_pct`` of its header), else where
+    the other foot's vertical GRF first falls below 1 % body weight (NaN if it never does).
+    """
+    pct = reference.percent_start + reference.t_s / reference.duration_s * (reference.percent_end
+                                                                             - reference.percent_start)
+    foot = reference.angles_rad[:, reference.model.segment_names.index(reference.model.foot_contact.segment)]
+    flat = np.flatnonzero(foot <= 0.0)
+    h = reference.header
+    toe = float(h.contralateral_toe_off_pct) if h is not None and np.isfinite(h.contralateral_toe_off_pct) else np.nan
+    if not np.isfinite(toe):
+        other = swapped_name(reference.model, reference.model.foot_contact.segment)
+        off = np.flatnonzero(reference.foot_grf_bw_pct[other][:, 1] < 1.0)
+        toe = float(pct[off[0]]) if off.size else np.nan
+    return (float(pct[flat[0]]) if flat.size else np.nan), toe
+
+
+def stride_order(reference) -> str:
+    """``"toe_off_first"`` when the reference's other foot leaves the ground before its stance foot is flat
+    (:func:`reference_events_pct`), else ``"flat_first"`` (also when either event is missing).
+
+    The fixed order ``loading -> flat_double -> foot_flat`` cannot match a subject whose foot comes flat only
+    after the other toe-off: on s2mLab's trial (foot flat at 11.9 %, toe-off event at 11.4 %, the other plate
+    unloaded from 10 %) the fit held ``flat_double`` at its minimum duration and stopped at IPOPT's 500
+    iterations. Among the alternatives -- a phase of zero duration (a degenerate collocation block that IPOPT
+    met at its bound), or letting the fit try both orders (twice the time, and an answer the tracking weights
+    decide) -- the subject's own events are data the fit should follow, and they choose here.
+    """
+    flat, toe = reference_events_pct(reference)
+    return "toe_off_first" if np.isfinite(flat) and np.isfinite(toe) and toe < flat else "flat_first"
+
+
 def fit_stride(model, reference, *, options: StrideOptions) -> StrideFit:
     """Track ``reference`` (a Model 6 reference: :func:`gaitladder.reference.gait_table.model_reference`) over the half stride.
+
+    ``options.phase_order`` chooses the order of the double-support events (:func:`stride_order`); the result's
+    ``model`` is the sequence fitted (:func:`gaitladder.model.ladder.stride_with_order`).
 
     Returns
     -------
@@ -474,6 +524,18 @@ def fit_stride(model, reference, *, options: StrideOptions) -> StrideFit:
     if not model.swap_pairs or reference.foot_grf_bw_pct is None:
         raise ValueError(f"fit_stride needs a half-stride swap model (Model 6) and its both-feet reference; "
                          f"{model.name} has no swap map")
+    from dataclasses import replace
+    from gaitladder.model.ladder import HEEL_SINGLE, stride_with_order
+    order = stride_order(reference) if options.phase_order == "events" else options.phase_order
+    if order == "toe_off_first":
+        model = stride_with_order(model, order)
+        if HEEL_SINGLE not in options.intervals:  # the short phase it replaces: its mesh
+            options = replace(options, intervals=FrozenMap({**options.intervals,
+                                                            HEEL_SINGLE: options.intervals["flat_double"]}))
+        if options.phase_order == "events" and options.switch_guess_pct == DEFAULT_SWITCH_PCT:
+            # The default guess is Winter's foot flat, toe-off, heel rise; here the order is the reference's own.
+            flat, toe = reference_events_pct(reference)
+            options = replace(options, switch_guess_pct=(toe, flat, max(DEFAULT_SWITCH_PCT[2], flat + 5.0)))
     return solve_stride(_Stride(model, reference, options), options)
 
 
@@ -650,5 +712,5 @@ def refine_stride(fit: StrideFit, reference, *, options: StrideOptions) -> Strid
     return solve_stride(nlp, options, x0=interpolated_guess(fit, nlp))
 
 
-__all__ = ["StrideOptions", "StrideFit", "fit_stride", "solve_stride", "refine_stride", "interpolated_guess", "stride_moments", "stride_schedule", "stride_tracking", "open_loop_growth_rates", "FRICTION_COEFFICIENT", "DEFAULT_INTERVALS",
+__all__ = ["StrideOptions", "StrideFit", "fit_stride", "stride_order", "reference_events_pct", "PHASE_ORDERS", "solve_stride", "refine_stride", "interpolated_guess", "stride_moments", "stride_schedule", "stride_tracking", "open_loop_growth_rates", "FRICTION_COEFFICIENT", "DEFAULT_INTERVALS",
            "REFINED_INTERVALS"]

@@ -228,6 +228,61 @@ def _stride(a: Anthropometry) -> dict:
                 foot_contact=parts["foot_contact"], root="free", swap_pairs=SWAP_PAIRS)
 
 
+STRIDE_ORDERS = ("flat_first", "toe_off_first")
+"""Model 6's two orders of its first two events: the stance foot flat before the other foot's toe-off
+(``flat_first``, the built Model 6: ``loading -> flat_double -> foot_flat``) or after it (``toe_off_first``:
+``loading -> heel_single -> foot_flat``)."""
+
+HEEL_SINGLE = "heel_single"
+"""The phase of ``toe_off_first``: single support on the stance heel alone (the other foot has left the ground,
+the stance MTP has not come down yet)."""
+
+
+def stride_with_order(model: ModelDescription, order: str) -> ModelDescription:
+    """Model 6 (``model``, built by :func:`build_model`) with its double-support events in ``order``.
+
+    Parameters
+    ----------
+    model : ModelDescription
+        A Model 6 description (phases ``loading, flat_double, foot_flat, heel_rise``).
+    order : {"flat_first", "toe_off_first"}
+        ``flat_first`` returns ``model`` itself. ``toe_off_first`` replaces ``flat_double`` (heel, MTP and the
+        other MTP pinned) by ``heel_single`` (the stance heel alone): the other foot lifts off (``toe_off``,
+        continuous) before the stance MTP comes down (``heel_strike``, the rigid ``impact`` reset, at rest in a
+        fit). Same segments, subject and name; only the sequence differs.
+
+    Returns
+    -------
+    ModelDescription
+
+    Notes
+    -----
+    Which order a subject walks in is an observation, not a model choice: in Winter's mean stride the foot is flat
+    (its heel -> MTP line level) by ~6 % of the stride and the other foot leaves at ~10 %; in s2mLab's trial the
+    other foot's plate is unloaded at 10 % and its toe-off event is at 11.4 %, while the stance foot is still
+    0.9 deg from flat at 10 % and flat only at ~12 %. A fixed ``flat_first`` sequence there pins ``flat_double``'s
+    duration at its lower bound and did not converge in 500 IPOPT iterations.
+    """
+    if order not in STRIDE_ORDERS:
+        raise ValueError(f"unknown stride order {order!r}; choose {' or '.join(STRIDE_ORDERS)}")
+    names = tuple(p.name for p in model.phases)
+    toe_off_first = (STRIDE_PHASES[0], HEEL_SINGLE, *STRIDE_PHASES[2:])
+    if not model.swap_pairs or names not in (STRIDE_PHASES, toe_off_first):
+        raise ValueError(f"{model.name} is not Model 6 (phases {', '.join(names)}): no stride order to choose")
+    if names == (STRIDE_PHASES if order == "flat_first" else toe_off_first):
+        return model
+    if order == "flat_first":
+        raise ValueError("stride_with_order builds toe_off_first from the built Model 6; build Model 6 again")
+    from dataclasses import replace
+    s_heel = Contact("stance_foot", "heel")
+    phases = tuple(Phase(name=HEEL_SINGLE, contacts=(s_heel,)) if p.name == "flat_double" else p
+                   for p in model.phases)
+    transitions = (Transition("loading", HEEL_SINGLE, TOE_OFF),
+                   Transition(HEEL_SINGLE, "foot_flat", HEEL_STRIKE, reset="impact"),
+                   *(t for t in model.transitions if t.from_phase not in ("loading", "flat_double")))
+    return replace(model, phases=phases, transitions=transitions)
+
+
 RUNGS: dict[int, Rung] = {
     1: Rung(1, "inverted pendulum + HAT, hip moment", _model1),
     2: Rung(2, "+ knee", _model2),
@@ -241,6 +296,8 @@ RUNGS: dict[int, Rung] = {
 MODEL_NUMBERS = tuple(RUNGS)
 PAPER_MODELS = (1, 2, 3, 4, 5)
 """The paper's single-support ladder (the default of ``reproduce``)."""
+STRIDE_MODEL = 6
+"""The whole stride's model (the half stride with double support, closed by the swap)."""
 MODEL_TITLES = {n: r.title for n, r in RUNGS.items()}
 
 PAPER_SUBJECT = FrozenMap({"mass_kg": 80.0, "height_m": 1.8})

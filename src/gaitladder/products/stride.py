@@ -48,6 +48,20 @@ def _joint_angles(model, angles_deg, leg_prefix):
     return {"hip": a[thigh] - a["hat"], "knee": a[thigh] - a[shank], "ankle": a[foot] - a[shank]}
 
 
+PHASE_EVENTS = {"flat_double": "foot_flat", "heel_single": "other_toe_off", "heel_rise": "heel_rise"}
+"""The event that starts a phase of the half stride; ``foot_flat`` is started by whichever of foot flat and the
+other toe-off comes second (:func:`stride_event_names`)."""
+
+
+def stride_event_names(model) -> tuple:
+    """The events of the half stride's switches in time order: Model 6's ``foot_flat, other_toe_off, heel_rise``,
+    or ``other_toe_off, foot_flat, heel_rise`` for the ``toe_off_first`` sequence
+    (:func:`gaitladder.model.ladder.stride_with_order`)."""
+    names = [PHASE_EVENTS.get(p.name) for p in model.phases[1:]]
+    second = "other_toe_off" if "foot_flat" in names else "foot_flat"
+    return tuple(second if n is None else n for n in names)
+
+
 def whole_stride(model, t_s, angles_rad, foot_grf_n, half_stride_s, switch_times_s=()) -> StrideCurves:
     """The whole stride of a half stride at times ``t_s`` (s, 0 to ``half_stride_s``), by the swap symmetry.
 
@@ -67,8 +81,7 @@ def whole_stride(model, t_s, angles_rad, foot_grf_n, half_stride_s, switch_times
         joints[f"reference_{j}"] = np.concatenate([st[j], sw[j][1:]])
         joints[f"other_{j}"] = np.concatenate([sw[j], st[j][1:]])
     events = {}
-    names = ("foot_flat", "other_toe_off", "heel_rise")
-    for name, ts in zip(names, switch_times_s):
+    for name, ts in zip(stride_event_names(model), switch_times_s):
         events[name] = float(ts / half_stride_s * 50.0)
     events["other_heel_strike"] = 50.0
     if "other_toe_off" in events:
@@ -157,4 +170,4 @@ def stride_findings(fit_curves: StrideCurves, winter: StrideCurves) -> list[Find
     return out
 
 
-__all__ = ["LEGS", "StrideCurves", "whole_stride", "fit_stride_curves", "reference_stride_curves", "stride_findings"]
+__all__ = ["LEGS", "StrideCurves", "stride_event_names", "PHASE_EVENTS", "whole_stride", "fit_stride_curves", "reference_stride_curves", "stride_findings"]
