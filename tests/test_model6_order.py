@@ -63,7 +63,9 @@ def s2mlab_reference(model6):
     trial = built(S2MLAB.name)
     trial = trial[0] if isinstance(trial, tuple) else trial
     table = parse_gait_table(trial.to_csv_text().splitlines(), source="s2mlab", stride_time_s=trial.stride_time_s)
-    return model_reference(model6, table=table, timing="natural")
+    # The subject the trial states (the plates' 69.6 kg, the given 1.75 m), as 'gaitladder fit --reference' builds.
+    model = build_model(6, mass_kg=table.header.mass_kg, height_m=table.header.height_m)
+    return model_reference(model, table=table, timing="natural")
 
 
 def test_s2mlabs_other_foot_leaves_before_its_stance_foot_is_flat(model6):
@@ -73,7 +75,27 @@ def test_s2mlabs_other_foot_leaves_before_its_stance_foot_is_flat(model6):
     ref = s2mlab_reference(model6)
     flat, toe = reference_events_pct(ref)
     assert toe == pytest.approx(11.35, abs=0.05) and flat == pytest.approx(12.1, abs=0.3) and toe < flat
-    foot = np.degrees(ref.angles_rad[:, model6.segment_names.index("stance_foot")])
+    foot = np.degrees(ref.angles_rad[:, ref.model.segment_names.index("stance_foot")])
     pct = ref.t_s / ref.duration_s * ref.percent_end
     assert np.interp(toe, pct, foot) > 0.0  # still tilted on its heel when the other foot leaves
     assert stride_order(ref) == "toe_off_first"
+
+
+@pytest.mark.skipif(not __import__("os").environ.get("GAITLADDER_SLOW"),
+                    reason="GAITLADDER_SLOW=1: s2mLab's half-stride fit (500 IPOPT iterations, 2-4 min)")
+def test_s2mlabs_fit_in_its_own_order_tracks_its_ankle_closer(model6):
+    """With ``phase_order="events"`` the fit's other toe-off comes before its foot flat, as the subject's, and the
+    stance ankle tracks within 1 deg RMS (the fixed order: 1.63 deg). It does not converge in 500 iterations
+    (measured; see :func:`gaitladder.fitting.stride.stride_order`), so only the tracking is asserted."""
+    from gaitladder.fitting.stride import fit_stride, stride_tracking
+    from tests.test_trial_helpers import S2MLAB, need
+    need(S2MLAB)
+    ref = s2mlab_reference(model6)
+    fit = fit_stride(ref.model, ref, options=StrideOptions(phase_order="events"))
+    assert [p.name for p in fit.model.phases][1] == HEEL_SINGLE
+    toe, flat, rise = fit.switch_times_s
+    assert 0.0 < toe < flat < rise < ref.duration_s
+    tracking = stride_tracking(fit, ref)
+    assert tracking["joint_angle_rms_deg"]["stance_ankle"] < 1.0
+    assert max(tracking["joint_angle_rms_deg"].values()) < 2.0
+    assert max(tracking["grf_y_rms_bw_pct"].values()) < 5.0

@@ -69,8 +69,8 @@ against the constraints in IPOPT's steps; measured on Winter's stride from three
 instead of 88-115 (factor 10: 66-87, 1000: 31-174)."""
 DEFAULT_SWITCH_PCT = (8.0, 12.0, 34.0)
 """Initial guess of the switch times, % of the stride: foot flat, contralateral toe-off, heel rise."""
-PHASE_ORDERS = ("events", "flat_first", "toe_off_first")
-"""``StrideOptions.phase_order``: from the reference's events (:func:`stride_order`), or either order as given."""
+PHASE_ORDERS = ("flat_first", "events", "toe_off_first")
+"""``StrideOptions.phase_order``: the built Model 6's order, the reference's own (:func:`stride_order`), or the other."""
 
 
 @dataclass(frozen=True)
@@ -93,11 +93,13 @@ class StrideOptions:
     tol : float
         IPOPT tolerance.
     max_iter : int
-    phase_order : {"events", "flat_first", "toe_off_first"}
+    phase_order : {"flat_first", "events", "toe_off_first"}
         The order of the stance foot flat and the other foot's toe-off (:func:`gaitladder.model.ladder.stride_with_order`).
-        ``"events"`` (default): the reference's own, :func:`stride_order` -- Winter's and any reference whose foot
-        is flat first keep the built Model 6 and ``switch_guess_pct``; one whose other foot leaves first fits the
-        ``toe_off_first`` sequence, its switches guessed at its own events.
+        ``"flat_first"`` (default): the built Model 6, whatever the reference. ``"events"``: the reference's own
+        order, :func:`stride_order` -- a reference whose foot is flat first (Winter's) keeps the built Model 6 and
+        ``switch_guess_pct``; one whose other foot leaves first fits ``toe_off_first``, its switches guessed at its
+        own events. Not the default: on the two lab trials ``toe_off_first`` tracked better but did not converge
+        in 500 IPOPT iterations, where Schreiber & Moissenet's ``flat_first`` fit converges (``stride_order``).
     reference_points : {"resample", "own"}
         How the cost reads the reference between its points: ``"resample"`` (default) a not-a-knot cubic spline
         onto 101 points of the half stride, then linear; ``"own"`` linear through the reference's own points, so
@@ -114,7 +116,7 @@ class StrideOptions:
     tol: float = 1e-6
     max_iter: int = 500
     reference_points: str = "resample"
-    phase_order: str = "events"
+    phase_order: str = "flat_first"
 
     def __post_init__(self):
         if self.phase_order not in PHASE_ORDERS:
@@ -500,11 +502,19 @@ def stride_order(reference) -> str:
     (:func:`reference_events_pct`), else ``"flat_first"`` (also when either event is missing).
 
     The fixed order ``loading -> flat_double -> foot_flat`` cannot match a subject whose foot comes flat only
-    after the other toe-off: on s2mLab's trial (foot flat at 11.9 %, toe-off event at 11.4 %, the other plate
-    unloaded from 10 %) the fit held ``flat_double`` at its minimum duration and stopped at IPOPT's 500
-    iterations. Among the alternatives -- a phase of zero duration (a degenerate collocation block that IPOPT
-    met at its bound), or letting the fit try both orders (twice the time, and an answer the tracking weights
-    decide) -- the subject's own events are data the fit should follow, and they choose here.
+    after the other toe-off. Measured (default mesh, 500 IPOPT iterations, right strides of the two lab trials):
+
+    * s2mLab (foot flat 12.1 %, toe-off event 11.35 %, the other plate unloaded from 10 %): ``flat_first`` holds
+      ``flat_double`` at its minimum duration (1 % of the half stride) and stops at the iteration limit (worst
+      joint angle RMS 1.65 deg, total vertical GRF 3.0 % BW); ``toe_off_first`` stops there too (stance ankle
+      0.75 deg instead of 1.63, worst joint 1.41 deg, total vertical GRF 3.7 % BW);
+    * Schreiber & Moissenet (its foot 3 deg from its standing neutral until ~18 %, so flat by the model's
+      definition at 22.6 %, toe-off 14.9 %): ``flat_first`` converges in 71 iterations with ``flat_double``
+      again at its minimum (worst joint 1.88 deg, the ankle); ``toe_off_first`` tracks closer (worst 0.73 deg,
+      total vertical GRF 2.9 % BW) but stops at the limit.
+
+    So the subject's events do choose the sequence here, but the sequence alone does not make s2mLab's fit
+    converge, and :class:`StrideOptions` keeps ``flat_first`` as its default.
     """
     flat, toe = reference_events_pct(reference)
     return "toe_off_first" if np.isfinite(flat) and np.isfinite(toe) and toe < flat else "flat_first"
