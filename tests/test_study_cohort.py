@@ -356,11 +356,14 @@ def test_cohort_manifest_reads_mass_and_height_from_each_trial(cohort_folder, tm
     assert code == 2 and "does not exist" in stderr and not (tmp_path / "m2.csv").exists()
 
 
-def test_model6_in_a_cohort_is_refused_in_one_line(tmp_path, capsys):
+def test_a_bad_model_in_a_cohort_is_refused_in_one_line(tmp_path, capsys):
     write_trial(tmp_path / "a.csv", 70.0, 1.7)
     (tmp_path / "m.csv").write_text("subject_id,trial\na,a.csv\n")
-    code, _, stderr = in_process(capsys, "cohort", tmp_path / "m.csv", "--out", tmp_path / "out", "--models", "1,6")
-    assert code == 2 and "Model 6 (the whole stride) is not run in cohorts yet" in stderr, stderr
+    code, _, stderr = in_process(capsys, "cohort", tmp_path / "m.csv", "--out", tmp_path / "out", "--models", "1,7")
+    assert code == 2 and "7" in stderr, stderr
     assert len(stderr.strip().splitlines()) == 1 and not (tmp_path / "out").exists()
-    with pytest.raises(UserError, match="whole stride"):
-        SubjectSpec(subject_id="x", trial="x.csv", mass_kg=70.0, height_m=1.7, options=OPTIONS, models=(6,))
+    with pytest.raises(UserError, match="distinct numbers from 1, 2, 3, 4, 5, 6"):
+        SubjectSpec(subject_id="x", trial="x.csv", mass_kg=70.0, height_m=1.7, options=OPTIONS, models=(7,))
+    with pytest.raises(UserError, match="stride_options must be a StrideOptions"):
+        SubjectSpec(subject_id="x", trial="x.csv", mass_kg=70.0, height_m=1.7, options=OPTIONS, models=(6,),
+                    stride_options=OPTIONS)

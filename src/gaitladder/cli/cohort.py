@@ -24,12 +24,6 @@ def _models(text: str) -> tuple[int, ...]:
         raise InputError("--models is empty; give e.g. --models 1,2,3,4,5")
     if len(set(models)) != len(models):
         raise InputError(f"--models names a model twice ({text}); give each once, e.g. --models 1,2,3,4,5")
-    from gaitladder.model.ladder import PAPER_MODELS
-    stride = [m for m in models if m not in PAPER_MODELS]
-    if stride:
-        raise InputError(f"--models {text}: Model {stride[0]} (the whole stride) is not run in cohorts yet, only "
-                         f"the single-support Models {PAPER_MODELS[0]}-{PAPER_MODELS[-1]}; drop it "
-                         f"(fit it per subject with 'gaitladder fit --model {stride[0]} --reference TRIAL.csv')")
     return models
 
 
@@ -39,7 +33,9 @@ def _cohort_arguments(p):
                         "optional mass_kg, height_m, side, group, stride, stride_time_s")
     add_out_argument(p, kind="dir", help="cohort directory: subjects/<id>/model<N>/, cohort.json, failures.csv, "
                                          "cohort_table.csv/.md, findings.csv/.md, mechanisms.csv, grf_model<N>.png")
-    p.add_argument("--models", default="1,2,3,4,5", metavar="LIST", help="models to fit (default 1,2,3,4,5)")
+    p.add_argument("--models", default="1,2,3,4,5", metavar="LIST",
+                   help="models to fit (default 1,2,3,4,5; 6: the half-stride fit, at each subject's own stride "
+                        "time, needing both feet on plates over the half stride)")
     where = p.add_mutually_exclusive_group()
     where.add_argument("--workers", type=_int_at_least("workers", 1), metavar="N",
                        help="worker processes of a local Dask cluster, one thread each (default: the machine's cores)")

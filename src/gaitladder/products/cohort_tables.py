@@ -36,7 +36,29 @@ def _groups(groups: dict) -> list[tuple[str, list]]:
 
 # --------------------------------------------------------------------------- Table 1 over subjects
 
-def cohort_table_rows(subject_fits: dict, groups: dict) -> list[dict]:
+STRIDE_MODEL_NUMBER = 6
+"""The model number of the stride rows (:func:`stride_tracking_rows`)."""
+
+
+def stride_tracking_rows(tracking: dict) -> list[dict]:
+    """A Model 6 fit's tracking figures as Table 1 rows (keys ``model, quantity, item, unit, this_project``).
+
+    ``tracking`` is :func:`gaitladder.fitting.stride.stride_tracking`'s: each joint's angle RMS (deg, Winter's
+    measured quantity) and the vertical and anterior GRF RMS of each foot and of their total (% BW), against the
+    subject's own reference.
+    """
+    from gaitladder.products.tables import JOINT_LABELS
+    rows = [{"model": STRIDE_MODEL_NUMBER, "quantity": "joint angle", "item": JOINT_LABELS.get(j, j), "unit": "deg",
+             "this_project": float(v)} for j, v in tracking["joint_angle_rms_deg"].items()]
+    feet = {"total": "total", "stance_foot": "leading foot", "swing_foot": "trailing foot"}
+    for comp in ("y", "x"):
+        for key, v in tracking[f"grf_{comp}_rms_bw_pct"].items():
+            rows.append({"model": STRIDE_MODEL_NUMBER, "quantity": f"GRF {comp}", "item": feet.get(key, key),
+                         "unit": "% BW", "this_project": float(v)})
+    return rows
+
+
+def cohort_table_rows(subject_fits: dict, groups: dict, *, stride_tracking: dict | None = None) -> list[dict]:
     """Per model and Table 1 quantity: a ``summary`` row per group, then a ``subject`` row per subject.
 
     Parameters
@@ -44,13 +66,18 @@ def cohort_table_rows(subject_fits: dict, groups: dict) -> list[dict]:
     subject_fits : dict of str to (dict of int to FitResult)
     groups : dict of str to (str or None)
         Each subject's group; the order of its keys is the subjects' order.
+    stride_tracking : dict of str to dict, optional
+        Subject id -> its Model 6 fit's :func:`gaitladder.fitting.stride.stride_tracking` (rows of model 6,
+        :func:`stride_tracking_rows`).
 
     Returns
     -------
     list of dict with keys :data:`TABLE_COLUMNS`; ``value`` (subject rows) and the
     statistics (summary rows) in the quantity's ``unit``.
     """
-    per_subject = {sid: table1_rows(subject_fits.get(sid, {})) for sid in groups}
+    stride_tracking = stride_tracking or {}
+    per_subject = {sid: table1_rows(subject_fits.get(sid, {}))
+                   + (stride_tracking_rows(stride_tracking[sid]) if sid in stride_tracking else []) for sid in groups}
     keys = []
     for rows in per_subject.values():
         for r in rows:
@@ -183,6 +210,49 @@ def cohort_findings(subject_fits: dict, groups: dict, *, unregularised: dict | N
     return out
 
 
+STRIDE_JUDGED_ON = {"fit": "Model 6 fit", "data": "the subject's own data"}
+"""What a stride finding is judged on: the subject's converged Model 6 fit, or its own reference curves."""
+
+
+def cohort_stride_findings(strides: dict, groups: dict) -> list[CohortFinding]:
+    """The stride findings (:func:`gaitladder.products.stride.stride_findings`) as fractions of subjects per group.
+
+    Each finding appears twice: judged on each subject's Model 6 fit (subjects whose fit converged) and on the
+    subject's own half-stride reference (every subject with a Model 6 task), each with its Wilson 95 % interval as
+    the paper's findings (:func:`cohort_findings`). The ``paper`` column is Winter's mean stride (his other foot:
+    the same curve 50 % later), measured as :func:`stride_findings` does.
+
+    Parameters
+    ----------
+    strides : dict of str to (StrideFit, StrideTask)
+        Subject id -> its Model 6 fit and :class:`gaitladder.study.subject.StrideTask`.
+    groups : dict of str to (str or None)
+    """
+    from gaitladder.model.ladder import PAPER_SUBJECT, build_model
+    from gaitladder.products.stride import reference_stride_curves, stride_findings
+    from gaitladder.reference.gait_table import model_reference
+    winter = reference_stride_curves(model_reference(build_model(STRIDE_MODEL_NUMBER, **PAPER_SUBJECT),
+                                                     timing="natural"))
+    paper = [f.paper for f in stride_findings(winter, winter)]
+    verdicts = {}
+    for sid, (fit, task) in strides.items():
+        if fit.success:
+            verdicts.setdefault("fit", {})[sid] = [f.reproduced for f in task.findings]
+        verdicts.setdefault("data", {})[sid] = [f.reproduced for f in task.data_findings]
+    claims = [f.claim for f in stride_findings(winter, winter)]
+    out = []
+    for label, ids in _groups(groups):
+        for on in ("fit", "data"):
+            for i, claim in enumerate(claims):
+                v = {sid: verdicts.get(on, {})[sid][i] for sid in ids if sid in verdicts.get(on, {})}
+                yes = tuple(s for s, ok in v.items() if ok)
+                no = tuple(s for s, ok in v.items() if not ok)
+                out.append(CohortFinding(group=label, claim=f"Model 6 ({STRIDE_JUDGED_ON[on]}): {claim}",
+                                         paper=paper[i], proportion=wilson_interval(len(yes), len(v)),
+                                         holding=yes, not_holding=no))
+    return out
+
+
 def _finding_row(f: CohortFinding) -> dict:
     p = f.proportion
     return {"group": f.group, "finding": f.claim, "paper": f.paper, "holds": p.k, "judged": p.n,
@@ -247,6 +317,6 @@ def cohort_mechanisms_csv(rows: list[dict]) -> str:
     return _csv(MECHANISM_COLUMNS, rows)
 
 
-__all__ = ["cohort_table_rows", "cohort_table_csv", "cohort_table_markdown", "CohortFinding", "cohort_findings",
+__all__ = ["cohort_table_rows", "stride_tracking_rows", "cohort_stride_findings", "STRIDE_JUDGED_ON", "cohort_table_csv", "cohort_table_markdown", "CohortFinding", "cohort_findings",
            "cohort_findings_csv", "cohort_findings_markdown", "cohort_mechanism_rows", "cohort_mechanisms_csv",
            "ALL", "TABLE_COLUMNS", "FINDING_COLUMNS", "MECHANISM_COLUMNS"]

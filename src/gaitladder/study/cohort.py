@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Callable, Iterable
 
 from gaitladder.errors import UserError
+from gaitladder.model.ladder import PAPER_MODELS, STRIDE_MODEL
 from gaitladder.storage.atomic import atomic_write_bytes, atomic_write_text
 from gaitladder.storage.formats import _jsonable
 from gaitladder.storage.versions import versions
@@ -35,7 +36,7 @@ from gaitladder.study.subject import SubjectModelResult, SubjectResult, SubjectS
 RESULT_FILE = "result.pickle"
 STATE_FILE = "cohort.json"
 FAILURES_FILE = "failures.csv"
-EXPECTED_COST = {5: 5.0, 4: 4.0, 3: 1.0, 2: 0.5, 1: 1.0}
+EXPECTED_COST = {6: 8.0, 5: 5.0, 4: 4.0, 3: 1.0, 2: 0.5, 1: 1.0}
 """Rough relative fit times of the models: the longest tasks are submitted first so the last ones are short."""
 
 
@@ -117,11 +118,16 @@ def task_dir(out_dir, subject_id: str, model_number: int) -> Path:
     return Path(out_dir) / "subjects" / subject_id / f"model{model_number}"
 
 
+def summary_file(model_number: int) -> str:
+    """The summary file of a task's fit directory: ``stride_fit.json`` for Model 6's stride fit, else ``fit.json``."""
+    return "stride_fit.json" if model_number == STRIDE_MODEL else "fit.json"
+
+
 def done_tasks(out_dir, specs) -> set[tuple[str, int]]:
     """(subject_id, model) of every task whose fit directory and result are on disk."""
     return {(s.subject_id, n) for s in specs for n in s.models
             if (task_dir(out_dir, s.subject_id, n) / RESULT_FILE).is_file()
-            and (task_dir(out_dir, s.subject_id, n) / "fit.json").is_file()}
+            and (task_dir(out_dir, s.subject_id, n) / summary_file(n)).is_file()}
 
 
 def load_task(out_dir, subject_id: str, model_number: int) -> SubjectModelResult:
@@ -136,10 +142,14 @@ def load_task(out_dir, subject_id: str, model_number: int) -> SubjectModelResult
 
 
 def settings_of(specs) -> dict:
-    """The settings a resumed run must share with the first (options, timing), JSON-able."""
+    """The settings a resumed run must share with the first (options, timing; Model 6's options when it is run), JSON-able."""
     from dataclasses import asdict
     first = specs[0]
-    return _jsonable({"options": asdict(first.options), "timing": first.timing})
+    out = {"options": asdict(first.options), "timing": first.timing}
+    if any(STRIDE_MODEL in s.models for s in specs):
+        from gaitladder.fitting.stride import StrideOptions
+        out["stride_options"] = asdict(first.stride_options or StrideOptions())
+    return _jsonable(out)
 
 
 def run_cohort_dir(specs, out_dir, executor, *, resume: bool = False,
@@ -184,12 +194,18 @@ def run_cohort_dir(specs, out_dir, executor, *, resume: bool = False,
         if res.ok:
             d = task_dir(out, res.subject_id, res.model_number)
             d.parent.mkdir(parents=True, exist_ok=True)
-            write_fit_dir(res.fit, d, extra={"subject_id": res.subject_id})
+            if res.stride is not None:
+                from gaitladder.storage.stride_dir import write_stride_fit_dir
+                write_stride_fit_dir(res.fit, res.stride.reference, res.stride.tracking, d,
+                                     extra={"subject_id": res.subject_id})
+            else:
+                write_fit_dir(res.fit, d, extra={"subject_id": res.subject_id})
             atomic_write_bytes(d / RESULT_FILE, pickle.dumps(res, protocol=pickle.HIGHEST_PROTOCOL))
+        fit_time = (None if not res.ok else res.fit.solve_time_s if res.stride is not None else res.fit.wall_time_s)
         state["tasks"][key] = {"status": "done" if res.ok else "failed", "failure": res.failure,
                                "converged": res.fit.success if res.ok else None,
                                "task_wall_time_s": res.wall_time_s, "task_cpu_time_s": res.cpu_time_s,
-                               "fit_wall_time_s": res.fit.wall_time_s if res.ok else None,
+                               "fit_wall_time_s": fit_time,
                                "write_time_s": time.perf_counter() - tw, "finished_unix_s": time.time()}
         atomic_write_text(out / STATE_FILE, json.dumps(_jsonable(state), indent=2, allow_nan=False) + "\n")
         fresh.append(res)
@@ -217,20 +233,28 @@ PRODUCT_FILES = ("cohort_table.csv", "cohort_table.md", "findings.csv", "finding
 def write_cohort_products(outcome: CohortOutcome, specs, *, figures: bool = True) -> list[Path]:
     """Write the cohort tables (and figures) of every successful task into ``outcome.out_dir``; returns the paths."""
     from gaitladder.products.cohort_tables import (cohort_findings, cohort_findings_csv, cohort_findings_markdown,
-                                                   cohort_mechanism_rows, cohort_mechanisms_csv, cohort_table_csv,
-                                                   cohort_table_markdown, cohort_table_rows)
+                                                   cohort_mechanism_rows, cohort_mechanisms_csv, cohort_stride_findings,
+                                                   cohort_table_csv, cohort_table_markdown, cohort_table_rows)
     out = Path(outcome.out_dir)
     groups = {s.subject_id: s.group for s in specs}
-    fits = {r.subject_id: r.fits() for r in outcome.subjects}
+    # Models 1-5 (FitResult) feed the paper's tables; Model 6's stride fits its own rows and findings.
+    fits = {r.subject_id: {n: f for n, f in r.fits().items() if n in PAPER_MODELS} for r in outcome.subjects}
+    strides = {r.subject_id: (m.fit, m.stride) for r in outcome.subjects for m in r.models
+               if m.ok and m.stride is not None}
     unreg = {r.subject_id: m.unregularised for r in outcome.subjects for m in r.models
              if m.ok and m.unregularised is not None}
     first = specs[0]
     note = (f"{len(specs)} subject(s); timing {first.timing or 'natural for trials, paper for plain tables'}; method {first.options.method}, "
             f"{first.options.starts} start(s), seed {first.options.seed}; {len(outcome.failed)} task(s) failed "
             f"(see {FAILURES_FILE}). Each subject's RMS errors are against that subject's own reference.")
-    rows = cohort_table_rows(fits, groups)
+    if strides:
+        note += (" Model 6: the half-stride tracking fit at each subject's own stride time; its findings are judged "
+                 "on the converged fits and on each subject's own data.")
+    rows = cohort_table_rows(fits, groups, stride_tracking={sid: t.tracking for sid, (_, t) in strides.items()})
     held = {r.subject_id: m.held for r in outcome.subjects for m in r.models if m.ok and m.held is not None}
     found = cohort_findings(fits, groups, unregularised=unreg, held=held)
+    if strides:
+        found += cohort_stride_findings(strides, groups)
     texts = {"cohort_table.csv": cohort_table_csv(rows), "cohort_table.md": cohort_table_markdown(rows, note=note),
              "findings.csv": cohort_findings_csv(found),
              "findings.md": cohort_findings_markdown(found, preface=note + " Model 1's finding is judged against a "

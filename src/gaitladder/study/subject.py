@@ -21,7 +21,7 @@ from pathlib import Path
 from gaitladder.errors import UserError
 from gaitladder.fitting import FitOptions, FitResult, fit
 from gaitladder.model.description import MODEL_NUMBERS, build_model
-from gaitladder.model.ladder import PAPER_MODELS
+from gaitladder.model.ladder import PAPER_MODELS, STRIDE_MODEL
 from gaitladder.reference.gait_table import TIMINGS, GaitTable, load_gait_table, model_reference, parse_gait_table
 
 TRIAL_SUFFIXES = (".csv", ".c3d")
@@ -44,12 +44,13 @@ class SubjectSpec:
     height_m : float
         Body height, m (required).
     options : FitOptions
-        Shared by every model; ``options.seed`` makes the run reproducible.
+        Shared by Models 1-5; ``options.seed`` makes the run reproducible.
     models : tuple of int
-        Models of the ladder to fit (1-5).
+        Models of the ladder to fit (1-6; 6: the half-stride tracking fit, :func:`run_stride_task`).
     timing : {"paper", "natural"} or None
-        None: each subject's default (``natural`` for a gait trial, ``paper`` for a plain table,
-        :func:`gaitladder.reference.gait_table.default_timing`).
+        Models 1-5's timing. None: each subject's default (``natural`` for a gait trial, ``paper`` for a plain
+        table, :func:`gaitladder.reference.gait_table.default_timing`). Model 6 always runs at the table's own
+        stride time (the paper's 0.36 s of single support has no whole-stride counterpart).
     side : {"right", "left"} or None
         The stance side of the trial (used when a trial holds both).
     group : str or None
@@ -58,6 +59,8 @@ class SubjectSpec:
         Which stride of a multi-stride trial (1-based); a gait table holds one.
     stride_time_s : float or None
         Stride duration of a gait-table CSV, s (None: its ``# stride_time_s`` line, else Winter's).
+    stride_options : StrideOptions or None
+        Model 6's fit options (None: :class:`gaitladder.fitting.stride.StrideOptions` defaults).
     """
 
     subject_id: str
@@ -71,6 +74,7 @@ class SubjectSpec:
     group: str | None = None
     stride: int | None = None
     stride_time_s: float | None = None
+    stride_options: object = None
 
     def __post_init__(self):
         where = f"subject {self.subject_id!r}"
@@ -81,12 +85,16 @@ class SubjectSpec:
         if not isinstance(self.trial, (GaitTable, str)):
             raise UserError(f"{where}: trial must be a GaitTable or a path string, got {type(self.trial).__name__}; "
                             "pass str(path)")
-        bad = [n for n in self.models if n not in PAPER_MODELS]
+        bad = [n for n in self.models if n not in MODEL_NUMBERS]
         if bad or not self.models or len(set(self.models)) != len(self.models):
-            # Model 6's half-stride fit has its own driver and outputs (fitting.stride), not yet a subject task.
             raise UserError(f"{where}: models {self.models} must be distinct numbers from "
-                            f"{', '.join(map(str, PAPER_MODELS))} (the single-support ladder; the whole stride, "
-                            f"Model {max(MODEL_NUMBERS)}, is not run per subject yet); e.g. models=(1, 2, 3)")
+                            f"{', '.join(map(str, MODEL_NUMBERS))} (1-5 the single-support ladder, "
+                            f"{STRIDE_MODEL} the whole stride); e.g. models=(1, 2, 3)")
+        if self.stride_options is not None:
+            from gaitladder.fitting.stride import StrideOptions
+            if not isinstance(self.stride_options, StrideOptions):
+                raise UserError(f"{where}: stride_options must be a StrideOptions, got "
+                                f"{type(self.stride_options).__name__}")
         if self.timing is not None and self.timing not in TIMINGS:
             raise UserError(f"{where}: unknown timing {self.timing!r}; choose paper or natural")
         if self.side is not None and self.side not in SIDES:
@@ -118,6 +126,9 @@ class SubjectModelResult:
         Model 1 on a reference other than Winter's: a second one-start fit held at the
         reference's hip moment (Model 1's own fit then tracks at its default weight), which
         the paper's first finding compares with ``unregularised``. None otherwise.
+    stride : StrideTask or None
+        Model 6: the half stride's reference, tracking figures and findings (``fit`` is then its
+        :class:`gaitladder.fitting.stride.StrideFit`). None for Models 1-5.
     """
 
     subject_id: str
@@ -128,10 +139,39 @@ class SubjectModelResult:
     wall_time_s: float
     cpu_time_s: float
     held: FitResult | None = None
+    stride: "StrideTask | None" = None
 
     @property
     def ok(self) -> bool:
         return self.failure is None
+
+    @property
+    def converged(self) -> bool:
+        """Whether the task ran and its (main) fit converged."""
+        return self.ok and bool(self.fit.success)
+
+
+@dataclass(frozen=True)
+class StrideTask:
+    """What a cohort keeps of one subject's Model 6 fit beyond the :class:`StrideFit` itself.
+
+    Attributes
+    ----------
+    reference : ModelReference
+        The subject's half-stride reference (both feet's GRF, % body weight), which the fit tracked.
+    tracking : dict
+        :func:`gaitladder.fitting.stride.stride_tracking` of the fit against it (deg, % BW).
+    findings : tuple of Finding
+        :func:`gaitladder.products.stride.stride_findings` of the fit (judged on the fit; the ``paper`` text
+        describes the subject's own reference curves).
+    data_findings : tuple of Finding
+        The same findings judged on the subject's own reference curves (its plates and markers).
+    """
+
+    reference: object
+    tracking: dict
+    findings: tuple
+    data_findings: tuple
 
 
 @dataclass(frozen=True)
@@ -269,15 +309,39 @@ def run_subject(spec: SubjectSpec, *, model_number: int | None = None):
                              models=tuple(run_subject(spec, model_number=n) for n in spec.models))
     t0, c0 = time.perf_counter(), time.process_time()
     _reset_numeric_caches()
+    stride = None
     try:
         with single_threaded_blas():
-            main, free, held = _fit_model(spec, model_number)
+            if model_number == STRIDE_MODEL:
+                main, stride = run_stride_task(spec)
+                free = held = None
+            else:
+                main, free, held = _fit_model(spec, model_number)
         failure = None
     except Exception as exc:  # one subject's failure must not stop the cohort; its reason is kept
-        main, free, held, failure = None, None, None, one_line_reason(exc)
+        main, free, held, stride, failure = None, None, None, None, one_line_reason(exc)
     return SubjectModelResult(subject_id=spec.subject_id, model_number=model_number, fit=main,
                               unregularised=free, failure=failure, wall_time_s=time.perf_counter() - t0,
-                              cpu_time_s=time.process_time() - c0, held=held)
+                              cpu_time_s=time.process_time() - c0, held=held, stride=stride)
+
+
+def run_stride_task(spec: SubjectSpec):
+    """Model 6's half-stride tracking fit of the subject -> (StrideFit, :class:`StrideTask`); prints nothing.
+
+    The reference is the subject's half stride at its own stride time (both feet's plates: a trial whose other
+    foot is on no plate over the half stride is refused by :func:`model_reference` with one line).
+    """
+    from gaitladder.fitting.stride import StrideOptions, fit_stride, stride_tracking
+    from gaitladder.products.stride import fit_stride_curves, reference_stride_curves, stride_findings
+    table = load_subject_table(spec)
+    model = build_model(STRIDE_MODEL, mass_kg=float(spec.mass_kg), height_m=float(spec.height_m))
+    ref = model_reference(model, table=table, timing="natural")
+    result = fit_stride(model, ref, options=spec.stride_options or StrideOptions())
+    own = reference_stride_curves(ref)
+    fitted = fit_stride_curves(result, ref)
+    return result, StrideTask(reference=ref, tracking=stride_tracking(result, ref),
+                              findings=tuple(stride_findings(fitted, own)),
+                              data_findings=tuple(stride_findings(own, own)))
 
 
 _NUMERIC_CACHES = (("gaitladder.simulation.simulator", "_spline_map"),
@@ -324,5 +388,5 @@ def one_line_reason(exc: BaseException) -> str:
     return text if isinstance(exc, ValueError) else f"{type(exc).__name__}: {text}"
 
 
-__all__ = ["SubjectSpec", "SubjectModelResult", "SubjectResult", "run_subject", "load_subject_table",
+__all__ = ["SubjectSpec", "SubjectModelResult", "SubjectResult", "StrideTask", "run_subject", "run_stride_task", "load_subject_table",
            "one_line_reason", "single_threaded_blas", "TRIAL_SUFFIXES", "SIDES"]
