@@ -17,7 +17,10 @@ Figures printed (all wall times, medians):
 3. ``gaitladder reproduce`` in ``--reproduce-runs`` fresh processes (warm disk
    caches): target <= 6 s.
 
-Run: ``python benchmarks/fit.py [--models 4,5] [--repeats 5] [--reproduce-runs 3]``.
+``--per-bracket`` runs it with one NLP per switch bracket (the former construction); ``--alternate PAIRS``
+first times warm fits alternating the two constructions in this process (their ratio, one run).
+
+Run: ``python benchmarks/fit.py [--models 4,5] [--repeats 5] [--reproduce-runs 3] [--per-bracket] [--alternate 5]``.
 """
 from __future__ import annotations
 
@@ -58,6 +61,7 @@ def _timed(fn):
 
 # Count construction without touching the library: the NLP build and the solver construction it calls.
 collocation.HermiteSimpson._build = _timed(collocation.HermiteSimpson._build)
+collocation.BracketFreeHermiteSimpson._build = _timed(collocation.BracketFreeHermiteSimpson._build)
 transcription.ipopt_solver = _timed(transcription.ipopt_solver)
 
 
@@ -83,6 +87,30 @@ def warm(number: int, repeats: int) -> float:
         print(f"    +{t - last:.3f} s  {msg}")
         last = t
     return statistics.median(times)
+
+
+def alternate(number: int, repeats: int) -> None:
+    """Warm fits alternating one NLP for every switch bracket (``collocation.BRACKET_PARAMETERS``) with one NLP per
+    bracket, the former construction, in this process: medians and the median of the pair ratios."""
+    model = build_model(number, **PAPER_SUBJECT)
+    ref = model_reference(model)
+    times = {True: [], False: []}
+    costs = {}
+    for flag in (True, False):  # warm-up: each construction's NLPs compiled once
+        collocation.BRACKET_PARAMETERS = flag
+        timed_fit(model, ref)
+    for _ in range(repeats):
+        for flag in (True, False):
+            collocation.BRACKET_PARAMETERS = flag
+            t, result = timed_fit(model, ref)
+            times[flag].append(t)
+            costs[flag] = (result.cost, result.iterations)
+    collocation.BRACKET_PARAMETERS = True
+    ratios = [a / b for a, b in zip(times[True], times[False])]
+    print(f"Model {number}: warm fit, one NLP for every bracket {statistics.median(times[True]):.3f} s (cost "
+          f"{costs[True][0]:.10g}, {costs[True][1]} iterations), one NLP per bracket {statistics.median(times[False]):.3f} s "
+          f"(cost {costs[False][0]:.10g}, {costs[False][1]} iterations); pair ratio median "
+          f"{statistics.median(ratios):.3f} over {repeats} (min {min(ratios):.3f}, max {max(ratios):.3f})")
 
 
 def new_subjects(number: int, warm_s: float, count: int) -> None:
@@ -127,10 +155,17 @@ def main():
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--subjects", type=int, default=3)
     ap.add_argument("--reproduce-runs", type=int, default=3)
+    ap.add_argument("--per-bracket", action="store_true",
+                    help="one NLP per switch bracket (the former construction, collocation.BRACKET_PARAMETERS off)")
+    ap.add_argument("--alternate", type=int, default=0, metavar="PAIRS",
+                    help="also time PAIRS warm fits alternating one NLP for every bracket with one per bracket")
     args = ap.parse_args()
     for line in machine_lines():
         print(line)
     for number in (int(s) for s in args.models.split(",")):
+        if args.alternate:
+            alternate(number, args.alternate)
+        collocation.BRACKET_PARAMETERS = not args.per_bracket
         w = warm(number, args.repeats)
         new_subjects(number, w, args.subjects)
     reproduce(args.reproduce_runs)

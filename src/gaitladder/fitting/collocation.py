@@ -24,12 +24,12 @@ from __future__ import annotations
 import numpy as np
 import casadi as ca
 
-from gaitladder.dynamics.actuation import (bspline_design, coefficients_from_nodes, node_times, not_a_knot_rows,
-                                           spline_basis)
+from gaitladder.dynamics.actuation import (_bspline, bspline_design, coefficients_from_nodes, node_times,
+                                           not_a_knot_rows, spline_basis)
 from gaitladder.fitting.cost import (REFERENCE_NODES, cost_weights, full_selection, point_cost_function,
                                      reference_matrix, stance_foot)
 from gaitladder.fitting.guess import Guess
-from gaitladder.fitting.transcription import (EVENTS, CompiledNLP, compiled, contact_parameters, initial_from,
+from gaitladder.fitting.transcription import (COP_REACHES_MTP, EVENTS, CompiledNLP, compiled, contact_parameters, initial_from,
                                               mapped, model_key, phase_plan, shared, structural_options)
 
 SWITCH_SPAN = 2
@@ -368,6 +368,320 @@ class HermiteSimpson:
                                                  vals["qd0"][:, 0] * QD_SCALE), g.nodes_nm
 
 
+BRACKET_PARAMETERS = True
+"""Fit a foot-flat -> heel-rise plan with one NLP for every switch bracket (:class:`BracketFreeHermiteSimpson`):
+a bracket move is then new parameter values and bounds, not a new NLP (``nlpsol`` ~0.24 s each, Model 5).
+False: one :class:`HermiteSimpson` per bracket, the former construction (kept so that tests can compare)."""
+
+
+EVENT_ROWS = False
+
+
+def _window_function(width: int, cols: int) -> ca.Function:
+    """``(x, w) -> (row(x) @ reshape(w, width, cols)).T``: a cubic B-spline over ``width`` consecutive
+    coefficients at ``x`` knot spacings from the first one's centre (SX, one node per call)."""
+    return shared(("spline_window", width, cols), lambda: _window_sx(width, cols))
+
+
+def _window_sx(width, cols):
+    x, w = ca.SX.sym("x"), ca.SX.sym("w", width * cols)
+    row = ca.horzcat(*[_bspline(x - float(k), ca) for k in range(width)])
+    return ca.Function("spline_window", [x, w], [ca.mtimes(row, ca.reshape(w, width, cols)).T])
+
+
+def _windows(lo_s, hi_s, spacing_s: float, n_coef: int):
+    """First coefficient index (0-based column of the (n_coef, .) coefficient matrix) and common width of
+    the windows holding every B-spline that is non-zero somewhere in ``[lo_s, hi_s]`` (one per point)."""
+    # Coefficient column c is the B-spline centred at (c - 1) * spacing with support of two spacings each side.
+    first = np.floor(np.asarray(lo_s) / spacing_s - 2.0).astype(int) + 1 + 1
+    last = np.ceil(np.asarray(hi_s) / spacing_s + 2.0).astype(int) - 1 + 1
+    first, last = np.clip(first, 0, n_coef - 1), np.clip(last, 0, n_coef - 1)
+    width = int(np.max(last - first + 1))
+    return np.minimum(first, n_coef - width), width
+
+
+def nested_heel_rise(model, plan, objective=None) -> bool:
+    """Whether :class:`BracketFreeHermiteSimpson` covers ``plan``: two phases, the first ending when the COP
+    reaches the MTP, the second the first with the stance foot freed (nothing else changes), and the second
+    phase's equations at the foot's locked angle, at rest, reproducing the first's and, in the foot's row,
+    the event's switching function (checked numerically at a random state)."""
+    if not BRACKET_PARAMETERS or objective is not None or len(plan) != 2 or model.foot_contact is None:
+        return False
+    a, b = plan
+    foot = model.foot_contact.segment
+    if a.end_event != COP_REACHES_MTP or foot in a.eq.coordinates or foot not in b.eq.coordinates:
+        return False
+    if tuple(s for s in b.eq.coordinates if s != foot) != tuple(a.eq.coordinates) or b.freed != (foot,):
+        return False
+    if a.heel_above_ground or not b.heel_above_ground:
+        return False
+    la, lb = model.phase(a.name).locked_rad, model.phase(b.name).locked_rad
+    if set(la) != set(lb) | {foot} or any(float(la[s]) != float(lb[s]) for s in lb) or float(la[foot]) != 0.0:
+        return False
+    return _equations_nest(model, a, b, foot)
+
+
+def _equations_nest(model, a, b, foot) -> bool:
+    rng = np.random.default_rng(0)
+    ib, fi = [b.eq.coordinates.index(s) for s in a.eq.coordinates], b.eq.coordinates.index(foot)
+    c = contact_parameters(model)
+    event = EVENTS[a.end_event](a)
+    for _ in range(2):
+        q, qd = rng.normal(scale=0.3, size=(2, a.eq.n))
+        tau = rng.normal(scale=20.0, size=len(model.moment_joints))
+        qdd = np.asarray(a.dyn.accel(q, qd, tau, a.dyn.params)).ravel()
+        qb, qdb, qddb = np.zeros((3, b.eq.n))
+        qb[ib], qdb[ib], qddb[ib] = q, qd, qdd
+        rb = np.asarray(b.dyn.implicit(qb, qdb, qddb, tau, b.dyn.params)).ravel()
+        gap = float(event(q, qd, qdd, a.dyn.params, c)) * c[1]
+        scale = 1.0 + np.abs(rb).max() + abs(gap)
+        if np.abs(np.delete(rb, fi)).max() > 1e-9 * scale or abs(rb[fi] - gap) > 1e-9 * scale:
+            return False
+    return True
+
+
+class BracketFreeHermiteSimpson(HermiteSimpson):
+    """The collocation NLP of a foot-flat -> heel-rise plan whose structure does not depend on the switch bracket.
+
+    Every mesh point carries the heel-rise coordinates and equations. The bracket ``J`` is parameters and
+    bounds (:meth:`at`): intervals ``J`` and ``J+1`` become ``[J h, t_s]`` and ``[t_s, (J+2) h]``, so point
+    ``p`` lies at ``p h / 2 + c_p (t_s - s_0)`` and interval ``i`` is ``h + d_i (t_s - s_0)`` long, with
+    ``s_0 = (J+1) h``, ``c_p`` in {0, 1/2, 1} and ``d_i`` in {0, 1, -1}. Up to the switch point the foot is
+    held flat by bounds (angle = locked, rate and acceleration 0) and the foot's row of the heel-rise equations
+    -- there the moment about the MTP the ground must supply, the event's switching function times body
+    weight -- is bounded <= 0 (COP behind the MTP); from the switch point on that row is = 0, the heel-rise
+    dynamics, and the foot angle <= 0 (heel above the ground). The accelerations are continuous at the
+    switch (a zero moment about the MTP means the heel-rise foot acceleration is zero), so the one point at
+    ``t_s`` stands for the former two (the foot-flat phase's last, the heel-rise phase's first). Moments and
+    the reference are B-splines evaluated over a fixed window of coefficients per point (each point stays
+    within one interval of its grid time), so any point may be a bracket point and the Jacobian stays sparse.
+    """
+
+    def __init__(self, model, reference, opts, plan):
+        self.model, self.opts, self.plan, self.brackets = model, opts, plan, None
+        self.objective = None
+        self.T = reference.duration_s
+        self.names = model.segment_names
+        self.S, self.m, self.K = len(self.names), len(model.moment_joints), opts.n_nodes
+        self.N = opts.n_intervals
+        self.foot = model.foot_contact.segment
+        self._blocks = []
+        self._build()
+
+    def _parameter_symbols(self):
+        S, m, N = self.S, self.m, self.N
+        P = 2 * N + 1
+        # The reference as the B-spline coefficients of its not-a-knot interpolant (computed once per subject).
+        self.P_ref = ca.MX.sym("refc", REFERENCE_NODES + 2, 2 * S + m)
+        self.P_w = ca.MX.sym("w", 2 * S + 4)
+        self.P_c = ca.MX.sym("c", 2)
+        self.P_dyn = [ca.MX.sym(f"p{k}", spec.dyn.params.size) for k, spec in enumerate(self.plan)]
+        # The bracket: point-time coefficients c_p, interval-length coefficients d_i and s_0 (s).
+        self.P_tc, self.P_ld, self.P_s0 = ca.MX.sym("tc", 1, P), ca.MX.sym("ld", 1, N), ca.MX.sym("s0")
+        self.p = ca.vertcat(ca.vec(self.P_ref), self.P_w, self.P_c, *self.P_dyn,
+                            ca.vec(self.P_tc), ca.vec(self.P_ld), self.P_s0)
+        self.tau_scale = self.P_w[2 * S]
+
+    def parameters(self, model, reference, opts) -> np.ndarray:
+        """The subject's part of the parameter vector (the bracket's comes from :meth:`at`)."""
+        plan = phase_plan(model, tuple(s.name for s in self.plan))
+        refc = coefficients_from_nodes(REFERENCE_NODES) @ reference_matrix(reference)
+        return np.concatenate([refc.ravel(order="F"), cost_weights(model, reference, opts),
+                               contact_parameters(model)] + [s.dyn.params for s in plan])
+
+    def _spline(self, matrix, spacing_s, times, lo_s, hi_s):
+        """``(B(t) @ matrix).T`` (cols, P) at the (1, P) MX ``times``, point p's time in ``[lo_s[p], hi_s[p]]``."""
+        rows, cols = matrix.shape
+        first, width = _windows(lo_s, hi_s, spacing_s, rows)
+        idx = (first[None, None, :] + np.arange(width)[:, None, None] + rows * np.arange(cols)[None, :, None])
+        win = ca.reshape(ca.vec(matrix)[[int(i) for i in idx.reshape(width * cols, -1, order="F").ravel(order="F")]],
+                         width * cols, len(first))
+        x = times / spacing_s - ca.DM(first - 1.0).T  # knot spacings from the window's first B-spline centre
+        fn = _window_function(width, cols)
+        return mapped(("spline_window", width, cols), fn, [x, win], len(first))[0]
+
+    def _build(self):
+        self._parameter_symbols()
+        self.g, self.lbg_parts, self.ubg_parts = [], [], []
+        T, K, m, N = self.T, self.K, self.m, self.N
+        h, P = T / N, 2 * N + 1
+        ts = self._var("t_switch0", (1, 1), 0.0, T)
+        self.TS = [ts]
+        coef = self._var("coef", (K + 2, m), -12.0, 12.0) * self.tau_scale
+        self._eq(ca.mtimes(ca.DM(not_a_knot_rows(K)), coef) / self.tau_scale)
+        self.coef = coef
+        cost_key = ("cost", model_key(self.plan), self.model.segment_names, tuple(self.model.moment_joints),
+                    stance_foot(self.model), structural_options(self.opts), None)
+        cost_fn = shared(cost_key, lambda: point_cost_function(self.model, self.opts))
+        spec = self.plan[1]
+        eq, pd = spec.eq, self.P_dyn[1]
+        n, fi = eq.n, eq.coordinates.index(self.foot)
+        self.grid = np.arange(P) * h / 2
+        shift = ts - self.P_s0
+        times = ca.DM(self.grid).T + self.P_tc * shift
+        lengths = h + self.P_ld * shift
+        # A point moves at most one interval from its grid time (the switch point, s_0 -+ h).
+        lo, hi = np.maximum(self.grid - h, 0.0), np.minimum(self.grid + h, T)
+        Q = self._var("q", (n, P), -np.inf, np.inf) * Q_SCALE
+        QD = self._var("qd", (n, P), -np.inf, np.inf) * QD_SCALE
+        QDD = self._var("qdd", (n, P), -np.inf, np.inf) * QDD_SCALE
+        tau = self._spline(coef, T / (K - 1), times, lo, hi)
+        key = ("implicit", spec.dyn.key)
+        implicit = shared(key, lambda: spec.dyn.implicit)
+        res = mapped(key, implicit, [Q, QD, QDD, tau, pd], P)[0]
+        others = [i for i in range(n) if i != fi]
+        self._eq(res[others, :] / self.tau_scale)
+        self._foot_rows = self._count()
+        # Scaled as the dynamics, not as the per-bracket NLP's event (by body weight): from the per-bracket optimum
+        # moved 0.5-1.3 intervals, a fixed-bracket solve took 10-28 iterations so, 16-68 by body weight, 18-48
+        # per bracket (Winter's Models 4 and 5, 60 intervals).
+        self._ineq(res[fi, :] / self.tau_scale, -np.inf, 0.0)
+        self._event_rows = None
+        if EVENT_ROWS:
+            self._event_rows = self._count()
+            flat = self.plan[0]
+            ib = [eq.coordinates.index(s) for s in flat.eq.coordinates]
+            ekey = ("event", flat.end_event, flat.dyn.key)
+            event = shared(ekey, lambda: EVENTS[flat.end_event](flat))
+            self._ineq(mapped(ekey, event, [Q[ib, :], QD[ib, :], QDD[ib, :], self.P_dyn[0], self.P_c], P)[0],
+                       -np.inf, 0.0)
+        self._defect_rows = self._count()
+        self._defects_lengths(n, lengths, Q, QD, QDD)
+        sel, off = full_selection(self.model, eq)
+        qf = ca.mtimes(ca.DM(sel), Q) + ca.repmat(ca.DM(off), 1, P)
+        ref = self._spline(self.P_ref, T / (REFERENCE_NODES - 1), times, lo, hi)
+        integrand = mapped(cost_key, cost_fn, [qf, ca.mtimes(ca.DM(sel), QD), tau, ref, times, self.P_w], P)[0]
+        spread = np.zeros((N, P))  # interval lengths -> Simpson point weights
+        for i in range(N):
+            spread[i, 2 * i:2 * i + 3] = (1.0 / 6, 4.0 / 6, 1.0 / 6)
+        self.J = ca.mtimes(integrand, ca.mtimes(lengths, ca.DM(spread)).T / T)
+        self.n, self.fi = n, fi
+        self.traj = [(None, spec)]
+        self.states = [(spec, Q, QD, QDD)]
+        self._finish_vector()
+
+    def _count(self) -> int:
+        return int(sum(part.size for part in self.lbg_parts))
+
+    def _defects_lengths(self, n, lengths, Q, QD, QDD):
+        """Hermite-Simpson defects (as :meth:`HermiteSimpson._defects`) from the (1, N) interval lengths."""
+        hn = ca.repmat(lengths, n, 1)
+        P = Q.shape[1]
+        ia, im, ib = list(range(0, P - 1, 2)), list(range(1, P, 2)), list(range(2, P, 2))
+        qa, qm, qb = Q[:, ia], Q[:, im], Q[:, ib]
+        va, vm, vb = QD[:, ia], QD[:, im], QD[:, ib]
+        aa, am, ab = QDD[:, ia], QDD[:, im], QDD[:, ib]
+        self._eq((qm - (qa + qb) / 2 - hn / 8 * (va - vb)) / Q_SCALE)
+        self._eq((vm - (va + vb) / 2 - hn / 8 * (aa - ab)) / QD_SCALE)
+        self._eq((qb - qa - hn / 6 * (va + 4 * vm + vb)) / Q_SCALE)
+        self._eq((vb - va - hn / 6 * (aa + 4 * am + ab)) / QD_SCALE)
+
+    def at(self, brackets: tuple) -> "BracketView":
+        """This NLP at the switch bracket ``brackets`` (one index): its parameters and bounds."""
+        return BracketView(self, tuple(brackets))
+
+    def _offsets(self) -> dict:
+        out, i = {}, 0
+        for name, sym, _, _ in self._blocks:
+            out[name] = i
+            i += sym.numel()
+        return out
+
+
+class BracketView:
+    """A :class:`BracketFreeHermiteSimpson` at one switch bracket: what a solve and its unpacking need."""
+
+    def __init__(self, base: BracketFreeHermiteSimpson, brackets: tuple):
+        self.base, self.brackets = base, brackets
+        self.model, self.plan, self.names, self.T, self.K = base.model, base.plan, base.names, base.T, base.K
+        N, P, n, fi = base.N, 2 * base.N + 1, base.n, base.fi
+        h = self.T / N
+        (J,) = brackets
+        tc, ld = np.zeros(P), np.zeros(N)
+        tc[2 * J + 1], tc[2 * J + 2], tc[2 * J + 3] = 0.5, 1.0, 0.5
+        ld[J], ld[J + 1] = 1.0, -1.0
+        self.tc, self.s0 = tc, (J + 1) * h
+        self.last_flat = 2 * J + 2  # the switch point: the last point with the foot flat
+        self.bracket_p = np.concatenate([tc, ld, [self.s0]])
+        off = base._offsets()
+        lbx, ubx = base.lbx.copy(), base.ubx.copy()
+        lbx[off["t_switch0"]], ubx[off["t_switch0"]] = (J + 0.02) * h, (J + SWITCH_SPAN - 0.02) * h
+        flat = np.arange(self.last_flat + 1)
+        for name in ("q", "qd", "qdd"):
+            i = off[name] + fi + n * flat  # q is (n, P), column-major
+            lbx[i] = ubx[i] = 0.0  # the locked foot angle (0 rad, nested_heel_rise) at rest
+        ubx[off["q"] + fi + n * np.arange(self.last_flat + 1, P)] = 0.0  # heel above the ground
+        lbg, ubg = base.lbg.copy(), base.ubg.copy()
+        lbg[base._foot_rows + np.arange(self.last_flat, P)] = 0.0  # heel-rise dynamics from the switch on
+        if base._event_rows is not None:
+            lbg[base._foot_rows + np.arange(self.last_flat)] = -np.inf
+            ubg[base._foot_rows + np.arange(self.last_flat)] = np.inf
+            lbg[base._event_rows + self.last_flat] = 0.0
+            lbg[base._event_rows + np.arange(self.last_flat + 1, P)] = -np.inf
+            ubg[base._event_rows + np.arange(self.last_flat + 1, P)] = np.inf
+        # The foot rows of the defects inside the flat stretch hold only fixed numbers: free rows, so that
+        # IPOPT sees no empty Jacobian rows. Rows: 4 blocks of (n, N), column-major.
+        rows = (base._defect_rows + np.arange(4)[:, None] * n * N + fi + n * np.arange(J + 1)[None, :]).ravel()
+        lbg[rows], ubg[rows] = -np.inf, np.inf
+        self.lbx, self.ubx, self.lbg, self.ubg = lbx, ubx, lbg, ubg
+
+    def parameters(self, model, reference, opts) -> np.ndarray:
+        return self.base.parameters(model, reference, opts)
+
+    def full_parameters(self, subject_p) -> np.ndarray:
+        return np.concatenate([subject_p, self.bracket_p])
+
+    def bounds(self) -> tuple:
+        return self.lbx, self.ubx, self.lbg, self.ubg
+
+    def _switch_bounds(self, k):
+        h = self.T / self.base.N
+        J = self.brackets[k]
+        return (J + 0.02) * h, (J + SWITCH_SPAN - 0.02) * h
+
+    switch_guesses = HermiteSimpson.switch_guesses
+
+    def point_times(self, switch) -> np.ndarray:
+        return self.base.grid + self.tc * (switch[0] - self.s0)
+
+    def unpack(self, x) -> dict:
+        return HermiteSimpson.unpack(self.base, x)
+
+    def switch_times(self, x) -> tuple:
+        return (float(self.unpack(x)["t_switch0"][0, 0]),)
+
+    def start_vector(self, guess: Guess, mass: float) -> np.ndarray:
+        """Decision vector from ``guess`` (moments scaled by the fitted subject's ``mass``, kg)."""
+        switch = self.switch_guesses(guess)
+        spec = self.plan[1]
+        q0, qd0, qdd0 = self.base._state_guess(spec, self.point_times(switch), guess)
+        flat = slice(0, self.last_flat + 1)
+        for a in (q0, qd0, qdd0):
+            a[self.base.fi, flat] = 0.0
+        vals = {"t_switch0": np.array([switch[0]]),
+                "coef": (coefficients_from_nodes(self.K) @ guess.nodes_nm / mass).ravel(order="F"),
+                "q": (q0 / Q_SCALE).ravel(order="F"), "qd": (qd0 / QD_SCALE).ravel(order="F"),
+                "qdd": (qdd0 / QDD_SCALE).ravel(order="F")}
+        return np.concatenate([vals[name] for name, _, _, _ in self.base._blocks])
+
+    def as_guess(self, x, mass: float) -> Guess:
+        """A solution as full-model trajectories (moments for a subject of ``mass`` kg)."""
+        vals, switch = self.unpack(x), self.switch_times(x)
+        spec = self.plan[1]
+        full = [self.base._full(spec, vals[kind] * scale, kind != "q")
+                for kind, scale in (("q", Q_SCALE), ("qd", QD_SCALE), ("qdd", QDD_SCALE))]
+        return Guess(t_s=self.point_times(switch), angles_rad=full[0], velocities_rps=full[1],
+                     accelerations_rps2=full[2], nodes_nm=self.base._nodes(vals, mass), switch_times_s=switch)
+
+    def trajectory(self, x, model):
+        """(t_s (P,), angles_rad (P, S), InitialState, nodes_nm (K, m)) of a solution for ``model``'s subject."""
+        g = self.as_guess(x, float(model.total_mass_kg))
+        vals = self.unpack(x)
+        idx = [self.plan[1].eq.coordinates.index(s) for s in self.plan[0].eq.coordinates]
+        return g.t_s, g.angles_rad, initial_from(self.plan, vals["q"][idx, 0] * Q_SCALE,
+                                                 vals["qd"][idx, 0] * QD_SCALE), g.nodes_nm
+
+
 class CollocationMethod:
     """Collocation of one model and plan: the cached NLP per bracket set, and the bracket moves."""
 
@@ -377,21 +691,38 @@ class CollocationMethod:
         self.h = reference.duration_s / opts.n_intervals
         self.iterations = 0
         self._p = None
+        self._free = None
 
     def _nlp(self, brackets) -> CompiledNLP:
+        free = self.bracket_free
         key = ("collocation", model_key(self.plan), tuple(s.name for s in self.plan), structural_options(self.opts),
-               float(self.ref.duration_s), tuple(brackets),
+               float(self.ref.duration_s), ("any bracket", EVENT_ROWS) if free else tuple(brackets),
                None if self.objective is None else self.objective.key)
+        if free:
+            return compiled(key, lambda: CompiledNLP(BracketFreeHermiteSimpson(self.model, self.ref, self.opts,
+                                                                               self.plan)))
         return compiled(key, lambda: CompiledNLP(HermiteSimpson(self.model, self.ref, self.opts, self.plan, brackets,
                                                                 objective=self.objective)))
 
+    @property
+    def bracket_free(self) -> bool:
+        """Whether one NLP serves every switch bracket (:func:`nested_heel_rise`)."""
+        if self._free is None:
+            self._free = nested_heel_rise(self.model, self.plan, self.objective)
+        return self._free
+
     def _solve_at(self, brackets, guess, tol, warm=False):
         c = self._nlp(brackets)
+        tr = c.tr.at(brackets) if self.bracket_free else c.tr
         if self._p is None:
-            self._p = c.tr.parameters(self.model, self.ref, self.opts)
-        out = c.solve(c.tr.start_vector(guess, self.mass), self._p, tol=tol, max_iter=self.opts.max_iter, warm=warm)
+            self._p = tr.parameters(self.model, self.ref, self.opts)
+        if self.bracket_free:
+            out = c.solve(tr.start_vector(guess, self.mass), tr.full_parameters(self._p), tol=tol,
+                          max_iter=self.opts.max_iter, warm=warm, bounds=tr.bounds())
+        else:
+            out = c.solve(tr.start_vector(guess, self.mass), self._p, tol=tol, max_iter=self.opts.max_iter, warm=warm)
         self.iterations += out.iterations
-        return c.tr, out
+        return tr, out
 
     @property
     def mass(self) -> float:

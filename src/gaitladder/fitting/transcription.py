@@ -191,14 +191,16 @@ class CompiledNLP:
         self._solvers = {}
         self._extra = solver_options or {}
 
-    def solve(self, x0, p, *, tol: float, max_iter: int, warm: bool = False) -> SolveOutcome:
+    def solve(self, x0, p, *, tol: float, max_iter: int, warm: bool = False,
+              bounds: tuple | None = None) -> SolveOutcome:
         """Solve from ``x0`` with parameters ``p``; ``warm``: ``x0`` is near an optimum (IPOPT's warm-start
-        options, :data:`gaitladder.fitting.ipopt.WARM_START_OPTIONS`, in an instance of their own)."""
+        options, :data:`gaitladder.fitting.ipopt.WARM_START_OPTIONS`, in an instance of their own);
+        ``bounds``: ``(lbx, ubx, lbg, ubg)`` instead of the transcription's own (e.g. of a switch bracket)."""
         key = (tol, max_iter, warm)
         if key not in self._solvers:
             self._solvers[key] = ipopt_solver(self.tr.nlp, tol=tol, max_iter=max_iter, warm=warm, **self._extra)
-        return run(self._solvers[key], x0=x0, lbx=self.tr.lbx, ubx=self.tr.ubx, lbg=self.tr.lbg, ubg=self.tr.ubg,
-                   p=p)
+        lbx, ubx, lbg, ubg = bounds if bounds is not None else (self.tr.lbx, self.tr.ubx, self.tr.lbg, self.tr.ubg)
+        return run(self._solvers[key], x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, p=p)
 
 
 _CACHE: "OrderedDict[tuple, CompiledNLP]" = OrderedDict()
