@@ -18,6 +18,12 @@ heel above the ground. Moments are the B-spline coefficients of the not-a-knot
 node spline (four non-zeros per point, a sparse KKT system), tied to it by two
 linear constraints per joint. Splines at a symbolic time are SX functions
 called from the MX graph: one node each, which keeps the exact Hessian cheap.
+
+A foot-flat -> heel-rise plan (Models 4 and 5) is by default one NLP for every
+bracket (:class:`BracketFreeHermiteSimpson`, :data:`BRACKET_PARAMETERS`): the
+bracket enters as parameters (the point times and interval lengths) and bounds
+(the foot held flat up to the switch), so neither a bracket move nor a new
+subject builds an NLP. Other plans keep one :class:`HermiteSimpson` per bracket.
 """
 from __future__ import annotations
 
@@ -374,9 +380,6 @@ a bracket move is then new parameter values and bounds, not a new NLP (``nlpsol`
 False: one :class:`HermiteSimpson` per bracket, the former construction (kept so that tests can compare)."""
 
 
-EVENT_ROWS = False
-
-
 def _window_function(width: int, cols: int) -> ca.Function:
     """``(x, w) -> (row(x) @ reshape(w, width, cols)).T``: a cubic B-spline over ``width`` consecutive
     coefficients at ``x`` knot spacings from the first one's centre (SX, one node per call)."""
@@ -418,7 +421,13 @@ def nested_heel_rise(model, plan, objective=None) -> bool:
     la, lb = model.phase(a.name).locked_rad, model.phase(b.name).locked_rad
     if set(la) != set(lb) | {foot} or any(float(la[s]) != float(lb[s]) for s in lb) or float(la[foot]) != 0.0:
         return False
-    return _equations_nest(model, a, b, foot)
+    key = (model_key(plan), a.name, b.name, foot, tuple(sorted(la.items())))
+    if key not in _NESTED:  # per structure: the check costs ~10 ms, and every fit makes a CollocationMethod
+        _NESTED[key] = _equations_nest(model, a, b, foot)
+    return _NESTED[key]
+
+
+_NESTED: dict = {}
 
 
 def _equations_nest(model, a, b, foot) -> bool:
@@ -532,19 +541,12 @@ class BracketFreeHermiteSimpson(HermiteSimpson):
         others = [i for i in range(n) if i != fi]
         self._eq(res[others, :] / self.tau_scale)
         self._foot_rows = self._count()
-        # Scaled as the dynamics, not as the per-bracket NLP's event (by body weight): from the per-bracket optimum
-        # moved 0.5-1.3 intervals, a fixed-bracket solve took 10-28 iterations so, 16-68 by body weight, 18-48
-        # per bracket (Winter's Models 4 and 5, 60 intervals).
+        # The event as this row (not the per-bracket NLP's switching function, the foot-flat GRF's moment about
+        # the MTP: its rows at every point made the Hessian ~1.5x dearer, Model 4), scaled as the dynamics
+        # rather than by body weight: from the per-bracket optimum with the switch moved 0.5-1.3 intervals a
+        # fixed-bracket solve took 10-28 iterations so, 16-68 by body weight, 18-48 per bracket (Winter's
+        # Models 4 and 5, 60 intervals).
         self._ineq(res[fi, :] / self.tau_scale, -np.inf, 0.0)
-        self._event_rows = None
-        if EVENT_ROWS:
-            self._event_rows = self._count()
-            flat = self.plan[0]
-            ib = [eq.coordinates.index(s) for s in flat.eq.coordinates]
-            ekey = ("event", flat.end_event, flat.dyn.key)
-            event = shared(ekey, lambda: EVENTS[flat.end_event](flat))
-            self._ineq(mapped(ekey, event, [Q[ib, :], QD[ib, :], QDD[ib, :], self.P_dyn[0], self.P_c], P)[0],
-                       -np.inf, 0.0)
         self._defect_rows = self._count()
         self._defects_lengths(n, lengths, Q, QD, QDD)
         sel, off = full_selection(self.model, eq)
@@ -613,12 +615,6 @@ class BracketView:
         ubx[off["q"] + fi + n * np.arange(self.last_flat + 1, P)] = 0.0  # heel above the ground
         lbg, ubg = base.lbg.copy(), base.ubg.copy()
         lbg[base._foot_rows + np.arange(self.last_flat, P)] = 0.0  # heel-rise dynamics from the switch on
-        if base._event_rows is not None:
-            lbg[base._foot_rows + np.arange(self.last_flat)] = -np.inf
-            ubg[base._foot_rows + np.arange(self.last_flat)] = np.inf
-            lbg[base._event_rows + self.last_flat] = 0.0
-            lbg[base._event_rows + np.arange(self.last_flat + 1, P)] = -np.inf
-            ubg[base._event_rows + np.arange(self.last_flat + 1, P)] = np.inf
         # The foot rows of the defects inside the flat stretch hold only fixed numbers: free rows, so that
         # IPOPT sees no empty Jacobian rows. Rows: 4 blocks of (n, N), column-major.
         rows = (base._defect_rows + np.arange(4)[:, None] * n * N + fi + n * np.arange(J + 1)[None, :]).ravel()
@@ -696,7 +692,7 @@ class CollocationMethod:
     def _nlp(self, brackets) -> CompiledNLP:
         free = self.bracket_free
         key = ("collocation", model_key(self.plan), tuple(s.name for s in self.plan), structural_options(self.opts),
-               float(self.ref.duration_s), ("any bracket", EVENT_ROWS) if free else tuple(brackets),
+               float(self.ref.duration_s), "any bracket" if free else tuple(brackets),
                None if self.objective is None else self.objective.key)
         if free:
             return compiled(key, lambda: CompiledNLP(BracketFreeHermiteSimpson(self.model, self.ref, self.opts,
