@@ -65,10 +65,15 @@ collocation.BracketFreeHermiteSimpson._build = _timed(collocation.BracketFreeHer
 transcription.ipopt_solver = _timed(transcription.ipopt_solver)
 
 
+CPU = {"s": 0.0}
+"""CPU seconds of the last :func:`timed_fit` (this process: less sensitive than wall time to a loaded machine)."""
+
+
 def timed_fit(model, ref, messages=None):
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     say = None if messages is None else (lambda s: messages.append((time.perf_counter() - t0, s)))
     result = fit(model, ref, progress=say)
+    CPU["s"] = time.process_time() - c0
     return time.perf_counter() - t0, result
 
 
@@ -76,17 +81,20 @@ def warm(number: int, repeats: int) -> float:
     model = build_model(number, **PAPER_SUBJECT)
     ref = model_reference(model)
     first, _ = timed_fit(model, ref)
-    times = [timed_fit(model, ref)[0] for _ in range(repeats)]
+    times, cpus = [], []
+    for _ in range(repeats):
+        times.append(timed_fit(model, ref)[0])
+        cpus.append(CPU["s"])
     messages = []
     _, result = timed_fit(model, ref, messages)
     print(f"Model {number}: warm fit median {statistics.median(times):.3f} s over {repeats} "
           f"(min {min(times):.3f}, max {max(times):.3f}); first fit in this process {first:.2f} s; "
-          f"cost {result.cost:.6g}, {result.iterations} IPOPT iterations")
+          f"cost {result.cost:.6g}, {result.iterations} IPOPT iterations; CPU median {statistics.median(cpus):.3f} s")
     last = 0.0
     for t, msg in messages:
         print(f"    +{t - last:.3f} s  {msg}")
         last = t
-    return statistics.median(times)
+    return statistics.median(times), statistics.median(cpus)
 
 
 def alternate(number: int, repeats: int) -> None:
@@ -94,39 +102,44 @@ def alternate(number: int, repeats: int) -> None:
     bracket, the former construction, in this process: medians and the median of the pair ratios."""
     model = build_model(number, **PAPER_SUBJECT)
     ref = model_reference(model)
-    times = {True: [], False: []}
+    times, cpu = {True: [], False: []}, {True: [], False: []}
     costs = {}
     for flag in (True, False):  # warm-up: each construction's NLPs compiled once
         collocation.BRACKET_PARAMETERS = flag
         timed_fit(model, ref)
-    for _ in range(repeats):
-        for flag in (True, False):
+    for i in range(repeats):
+        for flag in ((True, False) if i % 2 == 0 else (False, True)):
             collocation.BRACKET_PARAMETERS = flag
+            c0 = time.process_time()
             t, result = timed_fit(model, ref)
+            cpu[flag].append(time.process_time() - c0)
             times[flag].append(t)
             costs[flag] = (result.cost, result.iterations)
     collocation.BRACKET_PARAMETERS = True
-    ratios = [a / b for a, b in zip(times[True], times[False])]
-    print(f"Model {number}: warm fit, one NLP for every bracket {statistics.median(times[True]):.3f} s (cost "
-          f"{costs[True][0]:.10g}, {costs[True][1]} iterations), one NLP per bracket {statistics.median(times[False]):.3f} s "
-          f"(cost {costs[False][0]:.10g}, {costs[False][1]} iterations); pair ratio median "
-          f"{statistics.median(ratios):.3f} over {repeats} (min {min(ratios):.3f}, max {max(ratios):.3f})")
+    for label, d in (("wall", times), ("CPU", cpu)):
+        ratios = [a / b for a, b in zip(d[True], d[False])]
+        print(f"Model {number}: warm fit {label} time, one NLP for every bracket {statistics.median(d[True]):.3f} s "
+              f"(cost {costs[True][0]:.10g}, {costs[True][1]} iterations), one NLP per bracket "
+              f"{statistics.median(d[False]):.3f} s (cost {costs[False][0]:.10g}, {costs[False][1]} iterations); "
+              f"pair ratio median {statistics.median(ratios):.3f} over {repeats} (min {min(ratios):.3f}, "
+              f"max {max(ratios):.3f})")
 
 
-def new_subjects(number: int, warm_s: float, count: int) -> None:
+def new_subjects(number: int, warm_s: float, count: int, warm_cpu_s: float) -> None:
     for mass, height in NEW_SUBJECTS[:count]:
         model = build_model(number, mass_kg=mass, height_m=height)
         ref = model_reference(model)
         before = set(transcription._CACHE)
         CONSTRUCTION["s"] = 0.0
         t, result = timed_fit(model, ref)
+        cpu = CPU["s"]
         built_s = CONSTRUCTION["s"]
         built = [k[-2] for k in transcription._CACHE if k not in before]
         again, _ = timed_fit(model, ref)
         eq = derive(model, model.phases[0].name)
         parametric = hasattr(eq, "parametric")
         print(f"Model {number}, new subject {mass} kg {height} m: first fit {t:.3f} s = {t / warm_s:.2f}x the warm "
-              f"fit (target <= 1.2), {t / again:.2f}x its own second fit ({again:.3f} s); NLP construction in the "
+              f"fit (target <= 1.2; CPU {cpu / warm_cpu_s:.2f}x), {t / again:.2f}x its own second fit ({again:.3f} s); NLP construction in the "
               f"first fit {built_s:.3f} s; success {result.success}, cost {result.cost:.6g}, {result.iterations} "
               f"IPOPT iterations; subject as NLP parameters: "
               f"{'yes' if parametric else 'no (derivation binds the subject: a new NLP per subject)'}; NLPs built "
@@ -166,8 +179,8 @@ def main():
         if args.alternate:
             alternate(number, args.alternate)
         collocation.BRACKET_PARAMETERS = not args.per_bracket
-        w = warm(number, args.repeats)
-        new_subjects(number, w, args.subjects)
+        w, w_cpu = warm(number, args.repeats)
+        new_subjects(number, w, args.subjects, w_cpu)
     reproduce(args.reproduce_runs)
 
 
