@@ -159,3 +159,33 @@ def test_a_bracket_walk_and_a_new_subject_build_no_new_nlp():
     other, oref, oopts, oplan = _setup(4, mass_kg=62.0, height_m=1.66)
     assert driver.solve(other, oref, oopts, oplan, lambda s: None).success
     assert set(transcription._CACHE) == before
+
+
+def test_windowed_splines_equal_the_full_basis_anywhere_a_point_may_move():
+    """Every point's moment and reference spline over its window of coefficients is the full spline
+    (bspline_design; spline_basis, the not-a-knot node interpolant) at any time within one interval of the
+    point's grid time."""
+    from gaitladder.dynamics.actuation import bspline_design, coefficients_from_nodes, spline_basis
+    from gaitladder.fitting.cost import REFERENCE_NODES
+    model, ref, opts, plan = _setup(4)
+    opts = replace(opts, n_intervals=12)  # coarse: wide windows (an interval is 1.7 knot spacings of the moments)
+    tr = BracketFreeHermiteSimpson(model, ref, opts, plan)
+    T, N, K = ref.duration_s, opts.n_intervals, opts.n_nodes
+    h, P = T / N, 2 * N + 1
+    rng = np.random.default_rng(3)
+    times = np.clip(tr.grid + rng.uniform(-1.0, 1.0, P) * h, 0.0, T)
+    lo, hi = np.maximum(tr.grid - h, 0.0), np.minimum(tr.grid + h, T)
+    t_sym = ca.MX.sym("t", 1, P)
+
+    def windowed(matrix, n_nodes):
+        M = ca.MX.sym("M", *matrix.shape)
+        return np.asarray(ca.Function("f", [M, t_sym], [tr._spline(M, T / (n_nodes - 1), t_sym, lo, hi)])(
+            matrix, times))
+
+    coef = rng.normal(size=(K + 2, 3))
+    np.testing.assert_allclose(windowed(coef, K), (bspline_design(times, duration_s=T, n_nodes=K) @ coef).T,
+                               rtol=1e-12, atol=1e-12)
+    nodes = rng.normal(size=(REFERENCE_NODES, 4))
+    np.testing.assert_allclose(windowed(coefficients_from_nodes(REFERENCE_NODES) @ nodes, REFERENCE_NODES),
+                               (spline_basis(times, duration_s=T, n_nodes=REFERENCE_NODES) @ nodes).T,
+                               rtol=1e-10, atol=1e-10)

@@ -393,9 +393,9 @@ def _window_sx(width, cols):
 
 
 def _windows(lo_s, hi_s, spacing_s: float, n_coef: int):
-    """First coefficient index (0-based column of the (n_coef, .) coefficient matrix) and common width of
-    the windows holding every B-spline that is non-zero somewhere in ``[lo_s, hi_s]`` (one per point)."""
-    # Coefficient column c is the B-spline centred at (c - 1) * spacing with support of two spacings each side.
+    """First coefficient (0-based row of the (n_coef, .) coefficient matrix) and the common width of the
+    windows holding every B-spline that is non-zero somewhere in ``[lo_s, hi_s]`` (one window per point)."""
+    # Row r is the B-spline centred at (r - 1) * spacing, non-zero within two spacings of its centre.
     first = np.floor(np.asarray(lo_s) / spacing_s - 2.0).astype(int) + 1 + 1
     last = np.ceil(np.asarray(hi_s) / spacing_s + 2.0).astype(int) - 1 + 1
     first, last = np.clip(first, 0, n_coef - 1), np.clip(last, 0, n_coef - 1)
