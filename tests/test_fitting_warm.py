@@ -51,10 +51,11 @@ def test_bracket_walk_from_a_displaced_switch_reaches_the_same_optimum(model4_op
                                                                  original(brackets, guess, tol, warm))[1]
     tr, out = method.solve(displaced, tol=opts.tol)
     assert out.success
-    # The walk moved the bracket (at most SWITCH_SPAN intervals a move here: each such move starts warm).
+    # The walk moved the bracket; a move starts warm when it is at most SWITCH_SPAN intervals or one NLP serves
+    # every bracket.
     assert len(solved) >= 2 and not solved[0][1]
     for (before, _), (after, warm) in zip(solved, solved[1:]):
-        assert warm == (abs(after[0] - before[0]) <= SWITCH_SPAN)
+        assert warm == (method.bracket_free or abs(after[0] - before[0]) <= SWITCH_SPAN)
     assert any(warm for _, warm in solved)
     assert tr.switch_times(out.x)[0] == pytest.approx(sol.switch_times_s[0], abs=1e-6)
     assert out.cost == pytest.approx(sol.cost, rel=1e-7)

@@ -235,7 +235,11 @@ class HermiteSimpson:
 
     def _defects(self, n, edges, Q, QD, QDD):
         """Hermite-Simpson (separated form): midpoint interpolation and Simpson integration of q and q'."""
-        hn = ca.repmat(self._row(edges, diff=True), n, 1)
+        self._defects_lengths(n, self._row(edges, diff=True), Q, QD, QDD)
+
+    def _defects_lengths(self, n, lengths, Q, QD, QDD):
+        """:meth:`_defects` from the (1, intervals) interval lengths (s, MX)."""
+        hn = ca.repmat(lengths, n, 1)
         P = Q.shape[1]
         ia, im, ib = list(range(0, P - 1, 2)), list(range(1, P, 2)), list(range(2, P, 2))
         qa, qm, qb = Q[:, ia], Q[:, im], Q[:, ib]
@@ -565,19 +569,6 @@ class BracketFreeHermiteSimpson(HermiteSimpson):
     def _count(self) -> int:
         return int(sum(part.size for part in self.lbg_parts))
 
-    def _defects_lengths(self, n, lengths, Q, QD, QDD):
-        """Hermite-Simpson defects (as :meth:`HermiteSimpson._defects`) from the (1, N) interval lengths."""
-        hn = ca.repmat(lengths, n, 1)
-        P = Q.shape[1]
-        ia, im, ib = list(range(0, P - 1, 2)), list(range(1, P, 2)), list(range(2, P, 2))
-        qa, qm, qb = Q[:, ia], Q[:, im], Q[:, ib]
-        va, vm, vb = QD[:, ia], QD[:, im], QD[:, ib]
-        aa, am, ab = QDD[:, ia], QDD[:, im], QDD[:, ib]
-        self._eq((qm - (qa + qb) / 2 - hn / 8 * (va - vb)) / Q_SCALE)
-        self._eq((vm - (va + vb) / 2 - hn / 8 * (aa - ab)) / QD_SCALE)
-        self._eq((qb - qa - hn / 6 * (va + 4 * vm + vb)) / Q_SCALE)
-        self._eq((vb - va - hn / 6 * (aa + 4 * am + ab)) / QD_SCALE)
-
     def at(self, brackets: tuple) -> "BracketView":
         """This NLP at the switch bracket ``brackets`` (one index): its parameters and bounds."""
         return BracketView(self, tuple(brackets))
@@ -736,7 +727,8 @@ class CollocationMethod:
         ``warm``: ``guess`` is a converged solution (e.g. of a coarser mesh), so the first solve uses IPOPT's
         warm-start options (:data:`gaitladder.fitting.ipopt.WARM_START_OPTIONS`). After a bracket move the
         solve starts from the previous bracket's solution, warm when that solution's switch lies in the new
-        bracket (a move of at most ``SWITCH_SPAN`` intervals), cold after a longer jump.
+        bracket (a move of at most ``SWITCH_SPAN`` intervals) or one NLP serves every bracket
+        (:attr:`bracket_free`), else cold.
         """
         n_sw = len(self.plan) - 1
         if n_sw == 0:
@@ -765,7 +757,9 @@ class CollocationMethod:
             # and 23 -> 17 iterations). After a longer jump the start's switch is clipped by intervals
             # into the new bracket, inconsistent with its trajectories, and a warm start is slower (a
             # 4-interval jump: 14 cold, 29 warm).
-            warm = max(abs(a - b) for a, b in zip(nxt, brackets)) <= SWITCH_SPAN
+            # With one NLP for every bracket (bracket_free) a warm start is the faster after a longer jump too:
+            # Schreiber & Moissenet Model 5 (paper timing), a 4-interval jump 24 iterations warm, 51 cold.
+            warm = self.bracket_free or max(abs(a - b) for a, b in zip(nxt, brackets)) <= SWITCH_SPAN
             guess, brackets, last = self.guess_of(tr, out.x), nxt, moves
 
     def _clip(self, brackets) -> tuple:
