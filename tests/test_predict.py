@@ -81,8 +81,10 @@ def test_collocation_objective_gradient_matches_finite_differences():
     truth = _symmetric_passive_step(model)
     ref = reference_from_trajectory(model, t_s=truth.t_s, angles_rad=truth.angles_rad,
                                     velocities_rps=truth.velocities_rps, moments_nm=truth.moments_nm)
-    opts = PredictOptions(speed_mps=1.0, n_intervals=10, n_nodes=6).fit_options()
-    hook = PredictionObjective(speed_mps=1.0, smoothness_weight=0.1, closure=step_closure(model), model=model)
+    popts = PredictOptions(speed_mps=1.0, smoothness_weight=0.1, n_intervals=10, n_nodes=6)
+    opts = popts.fit_options()
+    hook = PredictionObjective(options=popts, closure=step_closure(model), model=model)
+    assert (hook.speed_mps, hook.smoothness_weight) == (1.0, 0.1)  # read from the options, not copied
     tr = HermiteSimpson(model, ref, opts, phase_plan(model, ("single_support",)), (), objective=hook)
     f = ca.Function("f", [tr.nlp["x"], tr.nlp["p"]], [tr.nlp["f"]])
     grad = ca.Function("g", [tr.nlp["x"], tr.nlp["p"]], [ca.gradient(tr.nlp["f"], tr.nlp["x"])])
@@ -180,6 +182,14 @@ def test_mechanisms_rows_are_full_minus_ablated():
     assert by["produced_by_heel_rise"]["trough_bw_pct"] == pytest.approx(-5.0)
     assert by["produced_by_heel_rise"]["effort"] == pytest.approx(-0.02)
     assert mechanisms_csv(rows).splitlines()[0].startswith("row,first_peak_bw_pct")
+    # Model 6 summaries carry each double support: the table gives it and the mechanism's share
+    full, flat = summary(None, 120.0, 80.0, 0.1), summary("heel_rise", 112.0, 85.0, 0.12)
+    full.update(double_support_stride_pct=10.0, speed_mps=1.2)
+    flat.update(double_support_stride_pct=15.0, speed_mps=1.2)
+    by = {r["row"]: r for r in mechanisms_rows({"full": full, "without_heel_rise": flat})}
+    assert by["without_heel_rise"]["double_support_stride_pct"] == 15.0
+    assert by["produced_by_heel_rise"]["double_support_stride_pct"] == pytest.approx(-5.0)
+    assert "double_support_stride_pct" in mechanisms_csv(list(by.values())).splitlines()[0]
 
 
 def test_model6_half_stride_prediction_holds_the_speed_with_the_feet_on_the_ground(tmp_path):
@@ -327,3 +337,25 @@ def test_model6_swing_ankle_ablation_welds_the_swinging_foot_only_while_it_swing
         idx, gain = _indices(X, TAU[j, :])
         x[idx] += (500.0 if name in ("foot_flat", "heel_rise") else 0.0) / gain
     assert float(e(x)) == pytest.approx(base, rel=1e-12)
+
+
+def test_flat_feet_cannot_reach_winters_step_but_reach_a_slower_one():
+    """Without heel rise the stance heel stays pinned to the swing heel strike, so the step (speed * T_half) is at
+    most the longest heel-to-heel reach of a posture with a flat stance foot and both heels down, within the joint
+    ranges. That reach is short of the step at Winter's 1.325 m/s, beyond the step at 1.2 m/s, and limited by the
+    ranges (without them the legs' length alone would allow far more)."""
+    from gaitladder.fitting.predict_stride import flat_foot_reach
+    from gaitladder.model.ablation import ablate
+    from gaitladder.model.ladder import build_model
+    from gaitladder.reference.gait_table import model_reference
+    m6 = build_model(6, mass_kg=80.0, height_m=1.8)
+    ab = ablate(m6, "heel_rise")
+    half = model_reference(ab.model, timing="natural").duration_s
+    reach = flat_foot_reach(ab.model)
+    assert 1.2 * half < reach.step_m < 1.325 * half
+    assert "stance_ankle_dorsiflexion hi" in reach.active  # the flat stance foot's shank can lean only 20 deg
+    # the posture is what it says: both heels and the stance MTP on the ground, the step between the heels
+    pts = world_points(ab.model, reach.angles_rad[None, :])
+    heel, mtp, swing = pts["stance_foot.heel"][0], pts["stance_foot.mtp"][0], pts["swing_foot.heel"][0]
+    assert mtp[1] == pytest.approx(heel[1], abs=1e-8) and swing[1] == pytest.approx(heel[1], abs=1e-8)
+    assert swing[0] - heel[0] == pytest.approx(reach.step_m, abs=1e-9)

@@ -189,17 +189,25 @@ class PredictionObjective:
 
     Attributes
     ----------
-    speed_mps : float
-        Mean horizontal speed of the centre of mass, m/s.
-    smoothness_weight : float
-        ``w_s`` of :mod:`gaitladder.fitting.effort`.
+    options : PredictOptions
+        The prediction's options: the speed and smoothness weight are read from them (one source of truth).
     closure : StepClosure
+    model : ModelDescription
     """
 
-    speed_mps: float
-    smoothness_weight: float
+    options: PredictOptions
     closure: StepClosure
     model: ModelDescription
+
+    @property
+    def speed_mps(self) -> float:
+        """Mean horizontal speed of the centre of mass, m/s (``options.speed_mps``)."""
+        return self.options.speed_mps
+
+    @property
+    def smoothness_weight(self) -> float:
+        """``w_s`` of :mod:`gaitladder.fitting.effort` (``options.smoothness_weight``)."""
+        return self.options.smoothness_weight
 
     @property
     def key(self) -> tuple:
@@ -424,8 +432,7 @@ def predict(model: ModelDescription, reference: ModelReference, *, options: Pred
     if closure is None:
         closure = replace(step_closure(model, welded=welded), start_com_vy_mps=com_velocity_mps(
             model, reference.angles_rad[0], reference.velocities_rps[0])[1])
-    hook = PredictionObjective(speed_mps=options.speed_mps, smoothness_weight=options.smoothness_weight,
-                               closure=closure, model=model)
+    hook = PredictionObjective(options=options, closure=closure, model=model)
     opts = options.fit_options()
     while True:
         method = CollocationMethod(model, reference, opts, plan, objective=hook)

@@ -42,6 +42,7 @@ import time
 import casadi as ca
 import numpy as np
 
+from gaitladder.dynamics.kinematics import forward_kinematics
 from gaitladder.dynamics.swap import swap_function_p
 from gaitladder.fitting.effort import SMOOTHNESS_WEIGHT
 from gaitladder.fitting.predict import joint_ranges
@@ -257,4 +258,61 @@ def predict_stride(model, reference, *, speed_mps: float, smoothness_weight: flo
                             stage_iterations=(sol1.iterations, sol.iterations))
 
 
-__all__ = ["FORCE_RATE_TIME_S", "MOMENT_RATE_TIME_S", "PREDICTION_INTERVALS", "StridePrediction", "predict_stride"]
+@dataclass(frozen=True)
+class FlatFootReach:
+    """The longest step a posture allows at the swing heel strike with the stance foot flat.
+
+    Attributes
+    ----------
+    step_m : float
+        Largest heel-to-heel distance, m: the swing heel on the ground ahead of a stance foot whose heel and MTP
+        are on the ground, every joint within :data:`gaitladder.fitting.predict.JOINT_RANGES_DEG`.
+    active : tuple of str
+        The joint-range limits active at that posture (``"<joint> <lo|hi>"``).
+    angles_rad : ndarray (S,)
+        The posture (segment angles, ``model.segment_names`` order).
+    """
+
+    step_m: float
+    active: tuple
+    angles_rad: np.ndarray
+
+
+def flat_foot_reach(model, *, starts: int = 8) -> FlatFootReach:
+    """The longest heel-to-heel step of ``model`` at a swing heel strike with the stance foot flat (kinematics only).
+
+    A model without heel rise (:func:`gaitladder.model.ablation.hold_stance_foot_flat`) keeps its stance heel
+    pinned from its own heel strike to the swing heel strike, so its step (``speed * T_half``) cannot exceed this:
+    a necessary condition of a prediction's feasibility, independent of the dynamics. Solved as a small NLP from
+    ``starts`` seeded postures (the best kept).
+    """
+    names = model.segment_names
+    q = ca.SX.sym("q", len(names))
+    marks = forward_kinematics(model, {s: q[i] for i, s in enumerate(names)}).landmarks
+    stance, swing = marks["stance_foot"], marks["swing_foot"]
+    g = [stance["mtp"][1] - stance["heel"][1], swing["heel"][1] - stance["heel"][1],
+         swing["mtp"][1] - stance["heel"][1]]
+    lb, ub = [0.0, 0.0, 0.0], [0.0, 0.0, np.inf]
+    ranges = joint_ranges(model)
+    for _, plus, minus, lo, hi in ranges:
+        g.append(q[names.index(plus)] - (q[names.index(minus)] if minus is not None else 0.0))
+        lb.append(lo)
+        ub.append(hi)
+    step = swing["heel"][0] - stance["heel"][0]
+    solver = ca.nlpsol("reach", "ipopt", {"x": q, "f": -step, "g": ca.vertcat(*g)},
+                       {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.tol": 1e-10})
+    best = None
+    for seed in range(starts):
+        sol = solver(x0=np.random.default_rng(seed).normal(0.0, 0.3, len(names)), lbg=lb, ubg=ub)
+        if solver.stats()["success"] and (best is None or -float(sol["f"]) > best[0]):
+            best = (-float(sol["f"]), np.asarray(sol["x"], dtype=float).ravel())
+    if best is None:
+        raise ValueError(f"model {model.name}: no posture puts a flat stance foot and the swing heel on the ground")
+    values = np.asarray(ca.Function("g", [q], [ca.vertcat(*g)])(best[1]), dtype=float).ravel()[3:]
+    active = tuple(f"{name} {'lo' if abs(v - lo) < 1e-6 else 'hi'}" for (name, _, _, lo, hi), v in zip(ranges, values)
+                   if min(abs(v - lo), abs(v - hi)) < 1e-6)
+    return FlatFootReach(step_m=best[0], active=active, angles_rad=best[1])
+
+
+__all__ = ["FORCE_RATE_TIME_S", "MOMENT_RATE_TIME_S", "PREDICTION_INTERVALS", "FlatFootReach", "StridePrediction",
+           "flat_foot_reach", "predict_stride"]

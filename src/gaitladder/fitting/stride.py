@@ -49,6 +49,7 @@ from scipy.interpolate import CubicSpline
 from gaitladder.dynamics.constraints import contact_rows
 from gaitladder.dynamics.lagrange import derive
 from gaitladder.dynamics.swap import moment_swap, swap_function_p
+from gaitladder.fitting.ipopt import ipopt_solver
 from gaitladder.frozen import FrozenMap
 from gaitladder.model.description import swapped_name
 from gaitladder.model.events import HEEL_STRIKE, TOE_OFF, lost_contact, new_contact
@@ -66,6 +67,8 @@ TRACKING_OBJECTIVE_SCALING = 100.0
 NLP, e.g. a prediction's, is solved unscaled). The cost is ~5e-3 at Winter's optimum: scaled to ~0.5 it weighs
 against the constraints in IPOPT's steps; measured on Winter's stride from three switch guesses, 60-74 iterations
 instead of 88-115 (factor 10: 66-87, 1000: 31-174)."""
+TRACKING_PIVOT_ORDER = 7
+"""MUMPS's ordering of the tracking fit: 7, MUMPS's automatic choice (see :func:`solve_stride`)."""
 DEFAULT_SWITCH_PCT = (8.0, 12.0, 34.0)
 """Initial guess of the switch times, % of the stride: foot flat, contralateral toe-off, heel rise."""
 
@@ -482,11 +485,14 @@ def solve_stride(nlp: "_Stride", options: StrideOptions, x0=None, ipopt_options:
     ``x0`` (default the NLP's own guess) and unpack it. ``ipopt_options``: extra solver options (e.g. a warm
     start's ``ipopt.mu_init``), added to the defaults."""
     model = nlp.model
-    solver = ca.nlpsol("stride", "ipopt", nlp.nlp, {
-        "ipopt.tol": options.tol, "ipopt.max_iter": options.max_iter, "ipopt.print_level": 0, "print_time": False,
-        "ipopt.linear_solver": "mumps", "ipopt.mu_strategy": "adaptive", "ipopt.sb": "yes",
-        "ipopt.obj_scaling_factor": TRACKING_OBJECTIVE_SCALING if nlp.nlp["f"] is nlp.tracking_cost else 1.0,
-        **(ipopt_options or {})})
+    tracking = nlp.nlp["f"] is nlp.tracking_cost
+    # The fit's shared IPOPT settings, AMD ordering in MUMPS among them (the Model 6 prediction's IPOPT time per
+    # iteration 298 -> 236 ms over its first 30 iterations), except for the tracking fit: with AMD its solve of
+    # Winter's stride took 120 iterations instead of 60 (same optimum, 4 digits of every RMS), so it keeps MUMPS's
+    # automatic choice.
+    solver = ipopt_solver(nlp.nlp, tol=options.tol, max_iter=options.max_iter, name="stride", **{
+        "ipopt.obj_scaling_factor": TRACKING_OBJECTIVE_SCALING if tracking else 1.0,
+        **({"ipopt.mumps_pivot_order": TRACKING_PIVOT_ORDER} if tracking else {}), **(ipopt_options or {})})
     t0 = time.perf_counter()
     sol = solver(x0=nlp.x0 if x0 is None else x0, lbx=nlp.lbx, ubx=nlp.ubx, lbg=nlp.lbg, ubg=nlp.ubg)
     elapsed = time.perf_counter() - t0

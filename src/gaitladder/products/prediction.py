@@ -97,15 +97,19 @@ def mechanisms_rows(summaries: dict) -> list[dict]:
 
     ``summaries``: row name -> summary, with ``"full"`` the unablated prediction. Rows: ``winter``, then each
     prediction, then ``produced_by_<mechanism>`` = full minus without-it (what the mechanism produces when
-    nothing is tracked). Each row: ``row``, the :data:`FEATURES`, ``effort``, ``success``.
+    nothing is tracked). Each row: ``row``, the :data:`FEATURES`, ``effort``, ``success``, and
+    ``double_support_stride_pct`` (each double support, % of the stride; NaN for a single-support window and
+    for Winter's row), ``speed_mps`` (the asked speed) and ``solver_status`` (IPOPT's).
     """
     rows = []
     any_summary = next(iter(summaries.values()))
     rows.append({"row": "winter", **any_summary["vs_winter"]["winter_grf_features"], "effort": math.nan,
-                 "success": ""})
+                 "success": "", "double_support_stride_pct": math.nan, "speed_mps": math.nan, "solver_status": ""})
     for name, s in summaries.items():
         rows.append({"row": name, **s["vs_winter"]["grf_features"], "effort": s["objective"]["effort"],
-                     "success": bool(s["success"])})
+                     "success": bool(s["success"]),
+                     "double_support_stride_pct": s.get("double_support_stride_pct", math.nan),
+                     "speed_mps": s.get("speed_mps", math.nan), "solver_status": s.get("solver_status", "")})
     full = summaries.get("full")
     if full is not None:
         for name, s in summaries.items():
@@ -115,7 +119,11 @@ def mechanisms_rows(summaries: dict) -> list[dict]:
             rows.append({"row": f"produced_by_{s['mechanism_removed']}",
                          **{k: _diff(a[k], b[k]) for k in FEATURES},
                          "effort": full["objective"]["effort"] - s["objective"]["effort"],
-                         "success": bool(full["success"] and s["success"])})
+                         "success": bool(full["success"] and s["success"]),
+                         "double_support_stride_pct": _diff(full.get("double_support_stride_pct"),
+                                                            s.get("double_support_stride_pct")),
+                         "speed_mps": s.get("speed_mps", math.nan),
+                         "solver_status": ""})
     return rows
 
 
@@ -133,14 +141,14 @@ def _cell(v) -> str:
 
 def mechanisms_csv(rows: list[dict]) -> str:
     """``mechanisms.csv`` of :func:`mechanisms_rows`."""
-    cols = ["row", *FEATURES, "effort", "success"]
+    cols = ["row", *FEATURES, "effort", "success", "double_support_stride_pct", "speed_mps", "solver_status"]
     return "\n".join([",".join(cols)] + [",".join(_cell(r[c]) for c in cols) for r in rows]) + "\n"
 
 
 def mechanisms_markdown(rows: list[dict], *, preface: str = "") -> str:
     """``mechanisms.md``: the table of :func:`mechanisms_rows` (vertical GRF features and effort)."""
     cols = ["row", "first_peak_bw_pct", "trough_bw_pct", "second_peak_bw_pct", "grf_x_min_bw_pct",
-            "grf_x_max_bw_pct", "effort", "success"]
+            "grf_x_max_bw_pct", "double_support_stride_pct", "effort", "speed_mps", "solver_status", "success"]
     head = ["", "| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
     lines = ([preface] if preface else []) + head
     lines += ["| " + " | ".join(_cell(r[c]) for c in cols) + " |" for r in rows]
