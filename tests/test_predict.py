@@ -192,19 +192,25 @@ def test_mechanisms_rows_are_full_minus_ablated():
     assert "double_support_stride_pct" in mechanisms_csv(list(by.values())).splitlines()[0]
 
 
-def test_model6_half_stride_prediction_holds_the_speed_with_the_feet_on_the_ground(tmp_path):
-    """A coarse half-stride prediction: the step, measured as the heel-to-heel distance of the two heel strikes
-    (the swap puts the swing heel where the next stance heel starts), is speed * T_half; outputs written."""
+@pytest.fixture(scope="module")
+def coarse_m6_prediction():
+    """Model 6 predicted at 1.2 m/s on a coarse half stride (2, 2, 4, 4 intervals), from Winter's kinematics."""
     from gaitladder.fitting.predict_stride import predict_stride
     from gaitladder.fitting.stride import StrideOptions
     from gaitladder.model.ladder import build_model
-    from gaitladder.products.prediction import predict_stride_summary
     from gaitladder.reference.gait_table import model_reference
-    from gaitladder.storage.fit_dir import write_stride_predict_dir
     m6 = build_model(6, mass_kg=80.0, height_m=1.8)
     ref = model_reference(m6, timing="natural")
     opts = StrideOptions(intervals=FrozenMap({"loading": 2, "flat_double": 2, "foot_flat": 4, "heel_rise": 4}))
-    pred = predict_stride(m6, ref, speed_mps=1.2, start="winter", options=opts)
+    return m6, ref, opts, predict_stride(m6, ref, speed_mps=1.2, start="winter", options=opts)
+
+
+def test_model6_half_stride_prediction_holds_the_speed_with_the_feet_on_the_ground(tmp_path, coarse_m6_prediction):
+    """A coarse half-stride prediction: the step, measured as the heel-to-heel distance of the two heel strikes
+    (the swap puts the swing heel where the next stance heel starts), is speed * T_half; outputs written."""
+    from gaitladder.products.prediction import predict_stride_summary
+    from gaitladder.storage.fit_dir import write_stride_predict_dir
+    m6, ref, opts, pred = coarse_m6_prediction
     assert pred.fit.success
     assert pred.com_speed_mps == pytest.approx(1.2, rel=1e-9)
     fit = pred.fit
@@ -359,3 +365,25 @@ def test_flat_feet_cannot_reach_winters_step_but_reach_a_slower_one():
     heel, mtp, swing = pts["stance_foot.heel"][0], pts["stance_foot.mtp"][0], pts["swing_foot.heel"][0]
     assert mtp[1] == pytest.approx(heel[1], abs=1e-8) and swing[1] == pytest.approx(heel[1], abs=1e-8)
     assert swing[0] - heel[0] == pytest.approx(reach.step_m, abs=1e-9)
+
+
+def test_model6_swing_ankle_ablation_converges_from_the_full_prediction_with_the_ankle_locked(coarse_m6_prediction):
+    """The swing-ankle ablation started from the full prediction: IPOPT converges, the speed is the asked one, the
+    swinging foot stays at neutral to its shank at every point of the swing phases, and moves off it elsewhere
+    (the lock is the ablation's, not a feature of the optimum)."""
+    from gaitladder.fitting.ipopt import ACCEPTED_STATUSES
+    from gaitladder.fitting.predict_stride import predict_stride
+    from gaitladder.model.ablation import ablate
+    m6, ref, opts, full = coarse_m6_prediction
+    ab = ablate(m6, "swing_ankle")
+    pred = predict_stride(ab.model, ref, speed_mps=1.2, options=opts, phase_welds=ab.phase_welds, x0=full.fit.x)
+    assert pred.fit.success and pred.fit.message in ACCEPTED_STATUSES
+    assert pred.com_speed_mps == pytest.approx(1.2, rel=1e-9)
+    names = m6.segment_names
+    ankle = np.degrees(pred.fit.angles_rad[:, names.index("swing_foot")] - pred.fit.angles_rad[:, names.index("swing_shank")])
+    swinging = np.isin(np.array(pred.fit.phase), [ph for ph, _, _ in ab.phase_welds])
+    assert swinging.sum() > 4 and (~swinging).sum() > 2
+    assert np.abs(ankle[swinging]).max() < 1e-6
+    assert np.abs(ankle[~swinging]).max() > 1.0
+    with pytest.raises(ValueError, match="x0 has"):
+        predict_stride(ab.model, ref, speed_mps=1.2, options=opts, phase_welds=ab.phase_welds, x0=full.fit.x[:-1])

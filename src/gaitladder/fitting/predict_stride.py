@@ -224,25 +224,29 @@ class StridePrediction:
 def predict_stride(model, reference, *, speed_mps: float, smoothness_weight: float = SMOOTHNESS_WEIGHT,
                    start: str = "fit", options: StrideOptions | None = None, welded=None, phase_welds=(),
                    release_at_swap: bool = False, moment_rate_s: float = MOMENT_RATE_TIME_S,
-                   force_rate_s: float = FORCE_RATE_TIME_S) -> StridePrediction:
+                   force_rate_s: float = FORCE_RATE_TIME_S, x0=None) -> StridePrediction:
     """The effort-minimising half stride of ``model`` at ``speed_mps`` over ``reference``'s half stride.
 
     ``start="fit"``: from the tracking fit of ``reference`` (:func:`gaitladder.fitting.stride.fit_stride`);
     ``"winter"``: from the reference's own kinematics (the stride NLP's guess). ``welded``: an ablation's
     welded segments, for the joint ranges (:func:`gaitladder.fitting.predict.joint_ranges`); ``phase_welds``
     and ``release_at_swap``: an ablation's per-phase welds and released contacts (module docstring).
-    ``options.intervals`` default :data:`PREDICTION_INTERVALS`.
+    ``options.intervals`` default :data:`PREDICTION_INTERVALS`. ``x0``: a solution vector of this NLP's layout
+    (same description and mesh, e.g. the full model's prediction for the ``swing_ankle`` ablation, whose
+    description is the full model's): the first stage starts there instead (``start`` is then not used).
     """
     if not (math.isfinite(speed_mps) and speed_mps > 0):
         raise ValueError(f"speed_mps must be a positive speed, got {speed_mps!r}")
     opts = options or StrideOptions(intervals=PREDICTION_INTERVALS)
     t0 = time.perf_counter()
-    tracked = fit_stride(model, reference, options=opts) if start == "fit" else None
+    tracked = fit_stride(model, reference, options=opts) if start == "fit" and x0 is None else None
     common = dict(speed_mps=speed_mps, smoothness_weight=smoothness_weight, welded=welded,
                   phase_welds=phase_welds, release_at_swap=release_at_swap, moment_rate_s=moment_rate_s)
     # Stage 1 (continuation): no continuity, a third of the GRF-rate time.
     easy = _PredictStride(model, reference, opts, force_rate_s=force_rate_s / 3.0, continuity=False, **common)
-    sol1 = solve_stride(easy, opts, x0=None if tracked is None else tracked.x)
+    if x0 is not None and np.size(x0) != easy.lbx.size:
+        raise ValueError(f"x0 has {np.size(x0)} values; this half-stride NLP has {easy.lbx.size}")
+    sol1 = solve_stride(easy, opts, x0=x0 if x0 is not None else None if tracked is None else tracked.x)
     nlp = _PredictStride(model, reference, opts, force_rate_s=force_rate_s, continuity=True, **common)
     sol = solve_stride(nlp, opts, x0=sol1.x, ipopt_options={"ipopt.mu_init": WARM_MU_INIT})
     terms = ca.Function("terms", [nlp.nlp["x"]], [nlp.terms[k] for k in ("effort", "smoothness", "moment_rate",

@@ -63,8 +63,12 @@ def winter_table(stride_time_s: float | None):
 
 
 def run_prediction(model: ModelDescription, *, options: PredictOptions, stride_time_s: float | None = None,
-                   mechanism: str | None = None, progress: Callable[[str], None] | None = None) -> PredictionRun:
+                   mechanism: str | None = None, progress: Callable[[str], None] | None = None,
+                   start_from: PredictionRun | None = None) -> PredictionRun:
     """Predict ``model`` (without ``mechanism``, one of :data:`gaitladder.model.ablation.MECHANISMS`).
+
+    ``start_from``: a prediction of the same half-stride NLP layout (a swap model's full prediction for an
+    ablation that keeps its description: ``swing_ankle``) whose solution starts this one; ignored otherwise.
 
     Raises ValueError when the mechanism does not apply to the model.
     """
@@ -85,8 +89,13 @@ def run_prediction(model: ModelDescription, *, options: PredictOptions, stride_t
         phases = [p.name for p in target.phases]
         sopts = StrideOptions(max_iter=options.max_iter, switch_guess_pct=DEFAULT_SWITCH_PCT[:len(phases) - 1],
                               intervals=FrozenMap({k: v for k, v in PREDICTION_INTERVALS.items() if k in phases}))
+        x0 = None
+        if (start_from is not None and getattr(start_from.result, "fit", None) is not None
+                and start_from.result.fit.model.phases == target.phases and start_from.ablation is None
+                and ab is not None and ab.phase_welds):
+            x0 = start_from.result.fit.x
         pred = predict_stride(target, ref, speed_mps=options.speed_mps, smoothness_weight=options.smoothness_weight,
-                              start=options.start, options=sopts, welded=None if ab is None else ab.welded,
+                              x0=x0, start=options.start, options=sopts, welded=None if ab is None else ab.welded,
                               phase_welds=() if ab is None else ab.phase_welds,
                               release_at_swap=ab is not None and ab.release_at_swap)
         say(f"{target.name}: {pred.fit.message}, effort {pred.effort:.4g}, {pred.wall_time_s:.1f} s")
@@ -137,7 +146,10 @@ def predict_mechanisms(out, model: ModelDescription, *, options: PredictOptions,
     runs = {}
     for mech in (None,) + mechs:
         say(f"predicting {model.name}" + (f" without {mech}" if mech else ""))
-        run = run_prediction(model, options=options, stride_time_s=stride_time_s, mechanism=mech, progress=say)
+        # An ablation that keeps the description (Model 6's swing ankle) starts from the full prediction: from
+        # Winter's kinematics it stopped at the 3000-iteration limit.
+        run = run_prediction(model, options=options, stride_time_s=stride_time_s, mechanism=mech, progress=say,
+                             start_from=runs.get("full"))
         runs[run.name] = run
     rows = mechanisms_rows({k: r.summary for k, r in runs.items()})
     complete = all(r.success for r in runs.values())
