@@ -69,6 +69,7 @@ def run_prediction(model: ModelDescription, *, options: PredictOptions, stride_t
 
     ``start_from``: a prediction of the same half-stride NLP layout (a swap model's full prediction for an
     ablation that keeps its description: ``swing_ankle``) whose solution starts this one; ignored otherwise.
+    Such an ablation without ``start_from`` predicts the full model first.
 
     Raises ValueError when the mechanism does not apply to the model.
     """
@@ -89,6 +90,10 @@ def run_prediction(model: ModelDescription, *, options: PredictOptions, stride_t
         phases = [p.name for p in target.phases]
         sopts = StrideOptions(max_iter=options.max_iter, switch_guess_pct=DEFAULT_SWITCH_PCT[:len(phases) - 1],
                               intervals=FrozenMap({k: v for k, v in PREDICTION_INTERVALS.items() if k in phases}))
+        if ab is not None and ab.phase_welds and start_from is None:
+            # From Winter's kinematics this ablation stopped at the 3000-iteration limit: start from the full model
+            say(f"{target.name}: predicting the full model first, to start from")
+            start_from = run_prediction(model, options=options, stride_time_s=stride_time_s, progress=progress)
         x0 = None
         if (start_from is not None and getattr(start_from.result, "fit", None) is not None
                 and start_from.result.fit.model.phases == target.phases and start_from.ablation is None
