@@ -42,6 +42,7 @@ import time
 import casadi as ca
 import numpy as np
 
+from gaitladder.dynamics.kinematics import forward_kinematics
 from gaitladder.dynamics.swap import swap_function_p
 from gaitladder.fitting.effort import SMOOTHNESS_WEIGHT
 from gaitladder.fitting.predict import joint_ranges
@@ -224,25 +225,29 @@ class StridePrediction:
 def predict_stride(model, reference, *, speed_mps: float, smoothness_weight: float = SMOOTHNESS_WEIGHT,
                    start: str = "fit", options: StrideOptions | None = None, welded=None, phase_welds=(),
                    release_at_swap: bool = False, moment_rate_s: float = MOMENT_RATE_TIME_S,
-                   force_rate_s: float = FORCE_RATE_TIME_S) -> StridePrediction:
+                   force_rate_s: float = FORCE_RATE_TIME_S, x0=None) -> StridePrediction:
     """The effort-minimising half stride of ``model`` at ``speed_mps`` over ``reference``'s half stride.
 
     ``start="fit"``: from the tracking fit of ``reference`` (:func:`gaitladder.fitting.stride.fit_stride`);
     ``"winter"``: from the reference's own kinematics (the stride NLP's guess). ``welded``: an ablation's
     welded segments, for the joint ranges (:func:`gaitladder.fitting.predict.joint_ranges`); ``phase_welds``
     and ``release_at_swap``: an ablation's per-phase welds and released contacts (module docstring).
-    ``options.intervals`` default :data:`PREDICTION_INTERVALS`.
+    ``options.intervals`` default :data:`PREDICTION_INTERVALS`. ``x0``: a solution vector of this NLP's layout
+    (same description and mesh, e.g. the full model's prediction for the ``swing_ankle`` ablation, whose
+    description is the full model's): the first stage starts there instead (``start`` is then not used).
     """
     if not (math.isfinite(speed_mps) and speed_mps > 0):
         raise ValueError(f"speed_mps must be a positive speed, got {speed_mps!r}")
     opts = options or StrideOptions(intervals=PREDICTION_INTERVALS)
     t0 = time.perf_counter()
-    tracked = fit_stride(model, reference, options=opts) if start == "fit" else None
+    tracked = fit_stride(model, reference, options=opts) if start == "fit" and x0 is None else None
     common = dict(speed_mps=speed_mps, smoothness_weight=smoothness_weight, welded=welded,
                   phase_welds=phase_welds, release_at_swap=release_at_swap, moment_rate_s=moment_rate_s)
     # Stage 1 (continuation): no continuity, a third of the GRF-rate time.
     easy = _PredictStride(model, reference, opts, force_rate_s=force_rate_s / 3.0, continuity=False, **common)
-    sol1 = solve_stride(easy, opts, x0=None if tracked is None else tracked.x)
+    if x0 is not None and np.size(x0) != easy.lbx.size:
+        raise ValueError(f"x0 has {np.size(x0)} values; this half-stride NLP has {easy.lbx.size}")
+    sol1 = solve_stride(easy, opts, x0=x0 if x0 is not None else None if tracked is None else tracked.x)
     nlp = _PredictStride(model, reference, opts, force_rate_s=force_rate_s, continuity=True, **common)
     sol = solve_stride(nlp, opts, x0=sol1.x, ipopt_options={"ipopt.mu_init": WARM_MU_INIT})
     terms = ca.Function("terms", [nlp.nlp["x"]], [nlp.terms[k] for k in ("effort", "smoothness", "moment_rate",
@@ -258,4 +263,61 @@ def predict_stride(model, reference, *, speed_mps: float, smoothness_weight: flo
                             stage_iterations=(sol1.iterations, sol.iterations))
 
 
-__all__ = ["FORCE_RATE_TIME_S", "MOMENT_RATE_TIME_S", "PREDICTION_INTERVALS", "StridePrediction", "predict_stride"]
+@dataclass(frozen=True)
+class FlatFootReach:
+    """The longest step a posture allows at the swing heel strike with the stance foot flat.
+
+    Attributes
+    ----------
+    step_m : float
+        Largest heel-to-heel distance, m: the swing heel on the ground ahead of a stance foot whose heel and MTP
+        are on the ground, every joint within :data:`gaitladder.fitting.predict.JOINT_RANGES_DEG`.
+    active : tuple of str
+        The joint-range limits active at that posture (``"<joint> <lo|hi>"``).
+    angles_rad : ndarray (S,)
+        The posture (segment angles, ``model.segment_names`` order).
+    """
+
+    step_m: float
+    active: tuple
+    angles_rad: np.ndarray
+
+
+def flat_foot_reach(model, *, starts: int = 8) -> FlatFootReach:
+    """The longest heel-to-heel step of ``model`` at a swing heel strike with the stance foot flat (kinematics only).
+
+    A model without heel rise (:func:`gaitladder.model.ablation.hold_stance_foot_flat`) keeps its stance heel
+    pinned from its own heel strike to the swing heel strike, so its step (``speed * T_half``) cannot exceed this:
+    a necessary condition of a prediction's feasibility, independent of the dynamics. Solved as a small NLP from
+    ``starts`` seeded postures (the best kept).
+    """
+    names = model.segment_names
+    q = ca.SX.sym("q", len(names))
+    marks = forward_kinematics(model, {s: q[i] for i, s in enumerate(names)}).landmarks
+    stance, swing = marks["stance_foot"], marks["swing_foot"]
+    g = [stance["mtp"][1] - stance["heel"][1], swing["heel"][1] - stance["heel"][1],
+         swing["mtp"][1] - stance["heel"][1]]
+    lb, ub = [0.0, 0.0, 0.0], [0.0, 0.0, np.inf]
+    ranges = joint_ranges(model)
+    for _, plus, minus, lo, hi in ranges:
+        g.append(q[names.index(plus)] - (q[names.index(minus)] if minus is not None else 0.0))
+        lb.append(lo)
+        ub.append(hi)
+    step = swing["heel"][0] - stance["heel"][0]
+    solver = ca.nlpsol("reach", "ipopt", {"x": q, "f": -step, "g": ca.vertcat(*g)},
+                       {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.tol": 1e-10})
+    best = None
+    for seed in range(starts):
+        sol = solver(x0=np.random.default_rng(seed).normal(0.0, 0.3, len(names)), lbg=lb, ubg=ub)
+        if solver.stats()["success"] and (best is None or -float(sol["f"]) > best[0]):
+            best = (-float(sol["f"]), np.asarray(sol["x"], dtype=float).ravel())
+    if best is None:
+        raise ValueError(f"model {model.name}: no posture puts a flat stance foot and the swing heel on the ground")
+    values = np.asarray(ca.Function("g", [q], [ca.vertcat(*g)])(best[1]), dtype=float).ravel()[3:]
+    active = tuple(f"{name} {'lo' if abs(v - lo) < 1e-6 else 'hi'}" for (name, _, _, lo, hi), v in zip(ranges, values)
+                   if min(abs(v - lo), abs(v - hi)) < 1e-6)
+    return FlatFootReach(step_m=best[0], active=active, angles_rad=best[1])
+
+
+__all__ = ["FORCE_RATE_TIME_S", "MOMENT_RATE_TIME_S", "PREDICTION_INTERVALS", "FlatFootReach", "StridePrediction",
+           "flat_foot_reach", "predict_stride"]
