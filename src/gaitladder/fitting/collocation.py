@@ -44,6 +44,19 @@ Q_SCALE, QD_SCALE, QDD_SCALE = 1.0, 5.0, 50.0
 """Decision-variable scales: rad, rad/s, rad/s^2 (moments are scaled by the body mass, N*m/kg)."""
 
 
+def bracket_bounds(J: int, h_s: float) -> tuple:
+    """(lo, hi) of a switch time (s) in the bracket starting at interval ``J`` of ``h_s``-long intervals."""
+    return (J + 0.02) * h_s, (J + SWITCH_SPAN - 0.02) * h_s
+
+
+def _simpson_spread(N: int) -> np.ndarray:
+    """(N, 2N+1): interval lengths -> Simpson point weights (ends 1/6, midpoint 4/6 of each interval)."""
+    spread = np.zeros((N, 2 * N + 1))
+    for i in range(N):
+        spread[i, 2 * i:2 * i + 3] = (1.0 / 6, 4.0 / 6, 1.0 / 6)
+    return spread
+
+
 class _Time:
     """A point time ``const + coef * t_switch[k]`` (s); ``k`` is None for a fixed time."""
 
@@ -109,9 +122,7 @@ class HermiteSimpson:
 
     # -- mesh
     def _switch_bounds(self, k):
-        h = self.T / self.N
-        J = self.brackets[k]
-        return (J + 0.02) * h, (J + SWITCH_SPAN - 0.02) * h
+        return bracket_bounds(self.brackets[k], self.T / self.N)
 
     def switch_guesses(self, guess: Guess) -> list:
         out = []
@@ -253,10 +264,7 @@ class HermiteSimpson:
     def _simpson_weights(self, edges):
         """(1, 2N+1) Simpson weights / T of a phase's points from its interval lengths (symbolic at a switch)."""
         N = len(edges) - 1
-        spread = np.zeros((N, 2 * N + 1))  # interval lengths -> point weights
-        for i in range(N):
-            spread[i, 2 * i:2 * i + 3] = (1.0 / 6, 4.0 / 6, 1.0 / 6)
-        return ca.mtimes(self._row(edges, diff=True), ca.DM(spread)) / self.T
+        return ca.mtimes(self._row(edges, diff=True), ca.DM(_simpson_spread(N))) / self.T
 
     def _state_vars(self, p, spec, P):
         n = spec.eq.n
@@ -557,10 +565,7 @@ class BracketFreeHermiteSimpson(HermiteSimpson):
         qf = ca.mtimes(ca.DM(sel), Q) + ca.repmat(ca.DM(off), 1, P)
         ref = self._spline(self.P_ref, T / (REFERENCE_NODES - 1), times, lo, hi)
         integrand = mapped(cost_key, cost_fn, [qf, ca.mtimes(ca.DM(sel), QD), tau, ref, times, self.P_w], P)[0]
-        spread = np.zeros((N, P))  # interval lengths -> Simpson point weights
-        for i in range(N):
-            spread[i, 2 * i:2 * i + 3] = (1.0 / 6, 4.0 / 6, 1.0 / 6)
-        self.J = ca.mtimes(integrand, ca.mtimes(lengths, ca.DM(spread)).T / T)
+        self.J = ca.mtimes(integrand, ca.mtimes(lengths, ca.DM(_simpson_spread(N))).T / T)
         self.n, self.fi = n, fi
         self.traj = [(None, spec)]
         self.states = [(spec, Q, QD, QDD)]
@@ -598,7 +603,7 @@ class BracketView:
         self.bracket_p = np.concatenate([tc, ld, [self.s0]])
         off = base._offsets()
         lbx, ubx = base.lbx.copy(), base.ubx.copy()
-        lbx[off["t_switch0"]], ubx[off["t_switch0"]] = (J + 0.02) * h, (J + SWITCH_SPAN - 0.02) * h
+        lbx[off["t_switch0"]], ubx[off["t_switch0"]] = bracket_bounds(J, h)
         flat = np.arange(self.last_flat + 1)
         for name in ("q", "qd", "qdd"):
             i = off[name] + fi + n * flat  # q is (n, P), column-major
@@ -622,9 +627,7 @@ class BracketView:
         return self.lbx, self.ubx, self.lbg, self.ubg
 
     def _switch_bounds(self, k):
-        h = self.T / self.base.N
-        J = self.brackets[k]
-        return (J + 0.02) * h, (J + SWITCH_SPAN - 0.02) * h
+        return bracket_bounds(self.brackets[k], self.T / self.base.N)
 
     switch_guesses = HermiteSimpson.switch_guesses
 

@@ -519,8 +519,13 @@ def stride_order(reference) -> str:
     So the subject's events do choose the sequence here, but the sequence alone does not make s2mLab's fit
     converge, and :class:`StrideOptions` keeps ``flat_first`` as its default.
     """
-    flat, toe = reference_events_pct(reference)
-    return "toe_off_first" if np.isfinite(flat) and np.isfinite(toe) and toe < flat else "flat_first"
+    return _order_of(*reference_events_pct(reference))
+
+
+def _order_of(flat_pct: float, toe_off_pct: float) -> str:
+    """:func:`stride_order` from the two events (% of the stride, NaN if missing)."""
+    return "toe_off_first" if np.isfinite(flat_pct) and np.isfinite(toe_off_pct) and toe_off_pct < flat_pct \
+        else "flat_first"
 
 
 def fit_stride(model, reference, *, options: StrideOptions) -> StrideFit:
@@ -539,7 +544,8 @@ def fit_stride(model, reference, *, options: StrideOptions) -> StrideFit:
                          f"{model.name} has no swap map")
     from dataclasses import replace
     from gaitladder.model.ladder import HEEL_SINGLE, stride_with_order
-    order = stride_order(reference) if options.phase_order == "events" else options.phase_order
+    events = reference_events_pct(reference) if options.phase_order == "events" else None
+    order = _order_of(*events) if events is not None else options.phase_order
     if order == "toe_off_first":
         model = stride_with_order(model, order)
         if HEEL_SINGLE not in options.intervals:  # the short phase it replaces: its mesh
@@ -547,7 +553,7 @@ def fit_stride(model, reference, *, options: StrideOptions) -> StrideFit:
                                                             HEEL_SINGLE: options.intervals["flat_double"]}))
         if options.phase_order == "events" and options.switch_guess_pct == DEFAULT_SWITCH_PCT:
             # The default guess is Winter's foot flat, toe-off, heel rise; here the order is the reference's own.
-            flat, toe = reference_events_pct(reference)
+            flat, toe = events
             options = replace(options, switch_guess_pct=(toe, flat, max(DEFAULT_SWITCH_PCT[2], flat + 5.0)))
     return solve_stride(_Stride(model, reference, options), options)
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, fields
 import math
 
+from gaitladder.model.ladder import STRIDE_MODEL
 from gaitladder.products.tables import GrfFeatures, fit_grf_features, findings, table1_rows
 from gaitladder.study.statistics import Proportion, paired_differences, summarise, wilson_interval
 
@@ -36,8 +37,6 @@ def _groups(groups: dict) -> list[tuple[str, list]]:
 
 # --------------------------------------------------------------------------- Table 1 over subjects
 
-STRIDE_MODEL_NUMBER = 6
-"""The model number of the stride rows (:func:`stride_tracking_rows`)."""
 
 
 def stride_tracking_rows(tracking: dict) -> list[dict]:
@@ -48,12 +47,12 @@ def stride_tracking_rows(tracking: dict) -> list[dict]:
     subject's own reference.
     """
     from gaitladder.products.tables import JOINT_LABELS
-    rows = [{"model": STRIDE_MODEL_NUMBER, "quantity": "joint angle", "item": JOINT_LABELS.get(j, j), "unit": "deg",
+    rows = [{"model": STRIDE_MODEL, "quantity": "joint angle", "item": JOINT_LABELS.get(j, j), "unit": "deg",
              "this_project": float(v)} for j, v in tracking["joint_angle_rms_deg"].items()]
     feet = {"total": "total", "stance_foot": "leading foot", "swing_foot": "trailing foot"}
     for comp in ("y", "x"):
         for key, v in tracking[f"grf_{comp}_rms_bw_pct"].items():
-            rows.append({"model": STRIDE_MODEL_NUMBER, "quantity": f"GRF {comp}", "item": feet.get(key, key),
+            rows.append({"model": STRIDE_MODEL, "quantity": f"GRF {comp}", "item": feet.get(key, key),
                          "unit": "% BW", "this_project": float(v)})
     return rows
 
@@ -231,7 +230,7 @@ def cohort_stride_findings(strides: dict, groups: dict) -> list[CohortFinding]:
     from gaitladder.model.ladder import PAPER_SUBJECT, build_model
     from gaitladder.products.stride import reference_stride_curves, stride_findings
     from gaitladder.reference.gait_table import model_reference
-    winter = reference_stride_curves(model_reference(build_model(STRIDE_MODEL_NUMBER, **PAPER_SUBJECT),
+    winter = reference_stride_curves(model_reference(build_model(STRIDE_MODEL, **PAPER_SUBJECT),
                                                      timing="natural"))
     paper = [f.paper for f in stride_findings(winter, winter)]
     verdicts = {}
