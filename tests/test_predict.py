@@ -387,3 +387,22 @@ def test_model6_swing_ankle_ablation_converges_from_the_full_prediction_with_the
     assert np.abs(ankle[~swinging]).max() > 1.0
     with pytest.raises(ValueError, match="x0 has"):
         predict_stride(ab.model, ref, speed_mps=1.2, options=opts, phase_welds=ab.phase_welds, x0=full.fit.x[:-1])
+
+
+def test_only_the_ablations_that_keep_the_layout_start_from_the_full_prediction():
+    """``starts_from_full`` names Model 6's swing ankle only; a full prediction offered to another ablation, or to
+    a model without a swap, is refused in one line before anything is solved (it used to be ignored silently)."""
+    from types import SimpleNamespace
+
+    from gaitladder.model.ladder import build_model
+    from gaitladder.study.prediction import PredictionRun, run_prediction, starts_from_full
+    m6, m5 = build_model(6, mass_kg=80.0, height_m=1.8), build_model(5, mass_kg=80.0, height_m=1.8)
+    assert starts_from_full(m6, "swing_ankle")
+    assert not starts_from_full(m6, "heel_rise") and not starts_from_full(m6, "knees")
+    assert not starts_from_full(m5, "swing_ankle")
+    full = PredictionRun(name="full", result=SimpleNamespace(fit=SimpleNamespace(model=m6, x=np.zeros(1))),
+                         ablation=None, summary={}, reference=None)
+    opts = PredictOptions(speed_mps=1.2)
+    for model, mech in ((m6, "heel_rise"), (m6, None), (m5, "swing_ankle")):
+        with pytest.raises(ValueError, match="start_from: a full prediction"):
+            run_prediction(model, options=opts, mechanism=mech, start_from=full)

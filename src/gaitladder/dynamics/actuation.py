@@ -78,8 +78,20 @@ def node_times(duration_s: float, n_nodes: int) -> np.ndarray:
     return np.linspace(0.0, duration_s, n_nodes)
 
 
-def _bspline(x, lib):
-    """Uniform cubic B-spline with support [-2, 2] (C^2), for numpy or CasADi arguments."""
+def cubic_bspline(x, lib):
+    """The uniform cubic B-spline centred at 0 with support [-2, 2] (C^2), for numpy or CasADi arguments.
+
+    Parameters
+    ----------
+    x : ndarray or casadi.SX or casadi.MX
+        Distance from the B-spline's centre, in knot spacings (dimensionless), any shape.
+    lib : module-like
+        Provides ``fabs`` and ``fmax`` for ``x``'s type (``casadi`` or a numpy shim).
+
+    Returns
+    -------
+    Same type and shape as ``x``: the B-spline's value (dimensionless, 2/3 at the centre).
+    """
     a = lib.fabs(x)
     return (lib.fmax(2.0 - a, 0.0) ** 3 - 4.0 * lib.fmax(1.0 - a, 0.0) ** 3) / 6.0
 
@@ -97,7 +109,7 @@ def _coefficient_map(n_nodes: int) -> np.ndarray:
     solved exactly (a least-squares fit to the spline gives the same map to
     1e-14 but costs up to a second at 73 nodes).
     """
-    at_nodes = _bspline(np.arange(n_nodes, dtype=float)[:, None] - np.arange(-1, n_nodes + 1)[None, :], _NumpyLib)
+    at_nodes = cubic_bspline(np.arange(n_nodes, dtype=float)[:, None] - np.arange(-1, n_nodes + 1)[None, :], _NumpyLib)
     system = np.vstack([at_nodes, not_a_knot_rows(n_nodes)])
     return np.linalg.solve(system, np.vstack([np.eye(n_nodes), np.zeros((2, n_nodes))]))
 
@@ -113,10 +125,10 @@ def spline_basis(t_s, *, duration_s: float, n_nodes: int):
     j = np.arange(-1, n_nodes + 1)
     if isinstance(t_s, (ca.SX, ca.MX)):
         x = t_s / h
-        row = ca.horzcat(*[_bspline(x - float(k), ca) for k in j])
+        row = ca.horzcat(*[cubic_bspline(x - float(k), ca) for k in j])
         return ca.mtimes(row, ca.DM(p))
     x = np.asarray(t_s, dtype=float) / h
-    return _bspline(x[..., None] - j, _NumpyLib) @ p
+    return cubic_bspline(x[..., None] - j, _NumpyLib) @ p
 
 
 def bspline_design(t_s, *, duration_s: float, n_nodes: int):
@@ -130,8 +142,8 @@ def bspline_design(t_s, *, duration_s: float, n_nodes: int):
     h = duration_s / (n_nodes - 1)
     j = np.arange(-1, n_nodes + 1)
     if isinstance(t_s, (ca.SX, ca.MX)):
-        return ca.horzcat(*[_bspline(t_s / h - float(k), ca) for k in j])
-    return _bspline(np.asarray(t_s, dtype=float)[..., None] / h - j, _NumpyLib)
+        return ca.horzcat(*[cubic_bspline(t_s / h - float(k), ca) for k in j])
+    return cubic_bspline(np.asarray(t_s, dtype=float)[..., None] / h - j, _NumpyLib)
 
 
 def coefficients_from_nodes(n_nodes: int) -> np.ndarray:

@@ -30,7 +30,7 @@ from __future__ import annotations
 import numpy as np
 import casadi as ca
 
-from gaitladder.dynamics.actuation import (_bspline, bspline_design, coefficients_from_nodes, node_times,
+from gaitladder.dynamics.actuation import (cubic_bspline, bspline_design, coefficients_from_nodes, node_times,
                                            not_a_knot_rows, spline_basis)
 from gaitladder.fitting.cost import (REFERENCE_NODES, cost_weights, full_selection, point_cost_function,
                                      reference_matrix, stance_foot)
@@ -87,7 +87,18 @@ class HermiteSimpson:
     """
 
     def __init__(self, model, reference, opts, plan, brackets: tuple, objective=None):
-        self.model, self.opts, self.plan, self.brackets = model, opts, plan, tuple(brackets)
+        self._setup(model, reference, opts, plan, brackets=tuple(brackets), objective=objective)
+        # The per-point functions are the process's shared instances (transcription.shared): a new bracket's
+        # NLP then reuses their derivative functions and those of their maps.
+        self._ref_row = shared(("ref_row", float(self.T)), lambda: _symbolic_row(
+            lambda t: spline_basis(t, duration_s=self.T, n_nodes=REFERENCE_NODES), "ref_row"))
+        self._tau_row = shared(("tau_row", float(self.T), self.K), lambda: _symbolic_row(
+            lambda t: bspline_design(t, duration_s=self.T, n_nodes=self.K), "tau_row"))
+        self._build()
+
+    def _setup(self, model, reference, opts, plan, *, brackets, objective):
+        """The attributes every collocation form shares (before its :meth:`_build`)."""
+        self.model, self.opts, self.plan, self.brackets = model, opts, plan, brackets
         # objective: None (tracking) or a hook with point_function(model, opts) (the integrand, the tracking
         # integrand's signature) and extend(tr) (its own constraints and terms), e.g. the prediction's.
         self.objective = objective
@@ -96,13 +107,6 @@ class HermiteSimpson:
         self.S, self.m, self.K = len(self.names), len(model.moment_joints), opts.n_nodes
         self.N = opts.n_intervals
         self._blocks = []  # (name, MX symbol, lb, ub)
-        # The per-point functions are the process's shared instances (transcription.shared): a new bracket's
-        # NLP then reuses their derivative functions and those of their maps.
-        self._ref_row = shared(("ref_row", float(self.T)), lambda: _symbolic_row(
-            lambda t: spline_basis(t, duration_s=self.T, n_nodes=REFERENCE_NODES), "ref_row"))
-        self._tau_row = shared(("tau_row", float(self.T), self.K), lambda: _symbolic_row(
-            lambda t: bspline_design(t, duration_s=self.T, n_nodes=self.K), "tau_row"))
-        self._build()
 
     # -- parameters: the reference, cost weights, contact geometry and subject, as NLP inputs
     def _parameter_symbols(self):
@@ -400,7 +404,7 @@ def _window_function(width: int, cols: int) -> ca.Function:
 
 def _window_sx(width, cols):
     x, w = ca.SX.sym("x"), ca.SX.sym("w", width * cols)
-    row = ca.horzcat(*[_bspline(x - float(k), ca) for k in range(width)])
+    row = ca.horzcat(*[cubic_bspline(x - float(k), ca) for k in range(width)])
     return ca.Function("spline_window", [x, w], [ca.mtimes(row, ca.reshape(w, width, cols)).T])
 
 
@@ -479,14 +483,8 @@ class BracketFreeHermiteSimpson(HermiteSimpson):
     """
 
     def __init__(self, model, reference, opts, plan):
-        self.model, self.opts, self.plan, self.brackets = model, opts, plan, None
-        self.objective = None
-        self.T = reference.duration_s
-        self.names = model.segment_names
-        self.S, self.m, self.K = len(self.names), len(model.moment_joints), opts.n_nodes
-        self.N = opts.n_intervals
+        self._setup(model, reference, opts, plan, brackets=None, objective=None)
         self.foot = model.foot_contact.segment
-        self._blocks = []
         self._build()
 
     def _parameter_symbols(self):

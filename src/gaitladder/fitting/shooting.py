@@ -35,7 +35,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from gaitladder.dynamics.actuation import _bspline, _coefficient_map
+from gaitladder.dynamics.actuation import cubic_bspline, _coefficient_map
 from gaitladder.fitting.cost import (REFERENCE_NODES, cost_weights, full_selection, point_cost_function,
                                      reference_digest, reference_matrix)
 from gaitladder.fitting.guess import Guess
@@ -56,7 +56,7 @@ Q_SCALE, QD_SCALE = 1.0, 5.0
 def _spline_value(t, coef, duration_s, n_nodes):
     """The not-a-knot node interpolant at (SX) time ``t`` from its B-spline coefficients ``coef`` (K + 2, w): (w, 1)."""
     x = t / (duration_s / (n_nodes - 1))
-    row = ca.horzcat(*[_bspline(x - float(k), ca) for k in range(-1, n_nodes + 1)])
+    row = ca.horzcat(*[cubic_bspline(x - float(k), ca) for k in range(-1, n_nodes + 1)])
     return ca.mtimes(row, coef).T
 
 

@@ -67,11 +67,12 @@ def run_prediction(model: ModelDescription, *, options: PredictOptions, stride_t
                    start_from: PredictionRun | None = None) -> PredictionRun:
     """Predict ``model`` (without ``mechanism``, one of :data:`gaitladder.model.ablation.MECHANISMS`).
 
-    ``start_from``: a prediction of the same half-stride NLP layout (a swap model's full prediction for an
-    ablation that keeps its description: ``swing_ankle``) whose solution starts this one; ignored otherwise.
-    Such an ablation without ``start_from`` predicts the full model first.
+    ``start_from``: the full prediction of ``model`` whose solution starts this one; only for an ablation
+    that keeps the half-stride NLP's layout (:func:`starts_from_full`: a swap model's ``swing_ankle``). Such an
+    ablation without ``start_from`` predicts the full model first.
 
-    Raises ValueError when the mechanism does not apply to the model.
+    Raises ValueError when the mechanism does not apply to the model, or ``start_from`` is given for a
+    prediction it cannot start (another layout, or not a full prediction of the same model).
     """
     table = winter_table(stride_time_s)
     stride = table.stride_time_s
@@ -80,6 +81,13 @@ def run_prediction(model: ModelDescription, *, options: PredictOptions, stride_t
     original_ref = model_reference(model, table=table, timing="natural")
     ref = original_ref if ab is None else model_reference(target, table=table, timing="natural")
     name = "full" if ab is None else f"without_{mechanism}"
+    if start_from is not None and not (mechanism and starts_from_full(model, mechanism)
+                                       and start_from.ablation is None
+                                       and getattr(start_from.result, "fit", None) is not None
+                                       and start_from.result.fit.model.phases == target.phases):
+        raise ValueError(f"start_from: a full prediction of {model.name} starts only the ablations that keep its "
+                         f"layout ({', '.join(m for m in MECHANISMS if starts_from_full(model, m)) or 'none'}), "
+                         f"not {name}; leave start_from out")
     if getattr(model, "swap_pairs", ()):
         from gaitladder.fitting.predict_stride import PREDICTION_INTERVALS, predict_stride
         from gaitladder.fitting.stride import DEFAULT_SWITCH_PCT, StrideOptions
@@ -94,11 +102,7 @@ def run_prediction(model: ModelDescription, *, options: PredictOptions, stride_t
             # From Winter's kinematics this ablation stopped at the 3000-iteration limit: start from the full model
             say(f"{target.name}: predicting the full model first, to start from")
             start_from = run_prediction(model, options=options, stride_time_s=stride_time_s, progress=progress)
-        x0 = None
-        if (start_from is not None and getattr(start_from.result, "fit", None) is not None
-                and start_from.result.fit.model.phases == target.phases and start_from.ablation is None
-                and ab is not None and ab.phase_welds):
-            x0 = start_from.result.fit.x
+        x0 = None if start_from is None else start_from.result.fit.x
         pred = predict_stride(target, ref, speed_mps=options.speed_mps, smoothness_weight=options.smoothness_weight,
                               x0=x0, start=options.start, options=sopts, welded=None if ab is None else ab.welded,
                               phase_welds=() if ab is None else ab.phase_welds,
@@ -109,6 +113,15 @@ def run_prediction(model: ModelDescription, *, options: PredictOptions, stride_t
     result = predict(target, ref, options=options, welded=None if ab is None else ab.welded, progress=progress)
     summary = predict_summary(result, original_reference=original_ref, stride_time_s=stride, ablation=ab)
     return PredictionRun(name=name, result=result, ablation=ab, summary=summary, reference=ref)
+
+
+def starts_from_full(model: ModelDescription, mechanism: str) -> bool:
+    """Whether the prediction of ``model`` without ``mechanism`` keeps the full model's NLP layout and so starts
+    from its full prediction (per-phase welds of a swap model: Model 6's ``swing_ankle``).
+
+    Raises ValueError when the mechanism does not apply to the model.
+    """
+    return bool(getattr(model, "swap_pairs", ())) and bool(ablate(model, mechanism).phase_welds)
 
 
 def applicable_mechanisms(model: ModelDescription) -> tuple:
@@ -153,8 +166,9 @@ def predict_mechanisms(out, model: ModelDescription, *, options: PredictOptions,
         say(f"predicting {model.name}" + (f" without {mech}" if mech else ""))
         # An ablation that keeps the description (Model 6's swing ankle) starts from the full prediction: from
         # Winter's kinematics it stopped at the 3000-iteration limit.
+        start = runs.get("full") if mech and starts_from_full(model, mech) else None
         run = run_prediction(model, options=options, stride_time_s=stride_time_s, mechanism=mech, progress=say,
-                             start_from=runs.get("full"))
+                             start_from=start)
         runs[run.name] = run
     rows = mechanisms_rows({k: r.summary for k, r in runs.items()})
     complete = all(r.success for r in runs.values())
