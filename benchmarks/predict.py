@@ -7,8 +7,9 @@ Figures printed (wall times):
   IPOPT solve, mesh refinements included, run again);
 * IPOPT's status, the objective and the achieved mean speed of the last.
 
-Model 6 predicts the half stride (default start: Winter's kinematics, then the two-stage continuation; with
-``--start fit`` its tracking fit is included in the time).
+Model 6 predicts the half stride (default start: its tracking fit of Winter's stride, included in the time, then
+the two-stage continuation; ``--without``: an ablation, from Winter's kinematics or, ``swing_ankle``, from the full
+prediction, which is then included in the time).
 
 Run: ``python benchmarks/predict.py [--model 5] [--speed 0.86] [--repeats 3] [--start fit|winter]``.
 """
@@ -35,8 +36,7 @@ def main(argv=None) -> int:
                    help="m/s (default 0.86, Winter's kinematics on Model 5's single support; Model 6: 1.325, "
                         "Winter's walking speed)")
     p.add_argument("--repeats", type=int, default=3)
-    p.add_argument("--start", choices=("fit", "winter"), default=None,
-                   help="default as the CLI: fit (Models 1-5), winter (Model 6)")
+    p.add_argument("--start", choices=("fit", "winter"), default="fit", help="default as the CLI: fit")
     p.add_argument("--without", default=None)
     args = p.parse_args(argv)
     for line in machine_lines():
@@ -44,8 +44,6 @@ def main(argv=None) -> int:
     if args.speed is None:
         args.speed = 1.325 if args.model == 6 else 0.86
     model = build_model(args.model, **PAPER_SUBJECT)
-    if args.start is None:
-        args.start = "winter" if getattr(model, "swap_pairs", ()) else "fit"
     opts = PredictOptions(speed_mps=args.speed, start=args.start)
 
     def once():

@@ -332,7 +332,9 @@ def test_model6_swing_ankle_ablation_welds_the_swinging_foot_only_while_it_swing
     full, _ = _coarse_stride_nlp(m6)
     welded, _ = _coarse_stride_nlp(ab.model, phase_welds=ab.phase_welds)
     points = sum(b[-1] for b in full.blocks if b[0] in ("foot_flat", "heel_rise"))
-    assert welded.lbg.size - full.lbg.size == points  # one weld row per point of the swing phases
+    # the weld at acceleration level at every point of the swing phases but heel_rise's first (foot_flat's last:
+    # same state, moments and forces), and the angle and its rate where it starts (foot_flat's first point)
+    assert welded.lbg.size - full.lbg.size == (points - 1) + 2
     # The swing ankle's moment is the weld's reaction there: no effort for it.
     X = welded.nlp["x"]
     x = np.array(welded.x0, dtype=float)
@@ -387,3 +389,37 @@ def test_model6_swing_ankle_ablation_converges_from_the_full_prediction_with_the
     assert np.abs(ankle[~swinging]).max() > 1.0
     with pytest.raises(ValueError, match="x0 has"):
         predict_stride(ab.model, ref, speed_mps=1.2, options=opts, phase_welds=ab.phase_welds, x0=full.fit.x[:-1])
+
+
+def _active_jacobian_rank_gap(nlp, x, *, tol=1e-7):
+    """Smallest over largest singular value of the Jacobian of the equalities, the inequality rows within ``tol`` of
+    a bound and the variables at a bound, at ``x``: ~1e-16 when an active constraint repeats another (LICQ fails)."""
+    X = nlp.nlp["x"]
+    g, J = (np.asarray(ca.DM(v)) for v in ca.Function("gj", [X], [nlp.nlp["g"], ca.jacobian(nlp.nlp["g"], X)])(x))
+    g = g.ravel()
+    act = (nlp.lbg == nlp.ubg) | (np.abs(g - nlp.lbg) < tol) | (np.abs(g - nlp.ubg) < tol)
+    at_bound = (np.abs(x - nlp.lbx) < tol) | (np.abs(x - nlp.ubx) < tol)
+    A = np.vstack([J[act], np.eye(x.size)[at_bound]])
+    sv = np.linalg.svd(A, compute_uv=False)
+    return sv[-1] / sv[0]
+
+
+def test_model6_prediction_has_no_repeated_active_constraints(coarse_m6_prediction):
+    """At the coarse prediction's optimum the active constraints' Jacobian has full row rank (IPOPT's constraint
+    qualification); the same NLP with every unilateral, friction, above-ground, joint-range row kept at the
+    points where an equality already fixes their quantity (a lift-off's zero force, the soft landing, a landmark
+    pinned until its release, a switch point's angles) is rank deficient at the same point."""
+    from gaitladder.fitting.predict_stride import _PredictStride
+    from gaitladder.fitting.effort import SMOOTHNESS_WEIGHT
+    m6, ref, opts, pred = coarse_m6_prediction
+    x = pred.fit.x
+    kept = _PredictStride(m6, ref, opts, speed_mps=1.2, smoothness_weight=SMOOTHNESS_WEIGHT)
+    assert kept.lbx.size == x.size
+    assert _active_jacobian_rank_gap(kept, x) > 1e-12
+
+    class _Repeated(_PredictStride):
+        degenerate_rows_removed = False
+
+    repeated = _Repeated(m6, ref, opts, speed_mps=1.2, smoothness_weight=SMOOTHNESS_WEIGHT)
+    assert repeated.lbg.size > kept.lbg.size
+    assert _active_jacobian_rank_gap(repeated, x) < 1e-13

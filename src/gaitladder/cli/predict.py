@@ -25,8 +25,8 @@ def _predict_arguments(p):
                    help="predict the model and each ablation of it: DIR/full/, DIR/without_<mechanism>/ and the "
                         "table DIR/mechanisms.csv, .md")
     p.add_argument("--start", choices=("fit", "winter"), default=None,
-                   help="initial guess: a tracking fit of Winter's data (default of Models 1-5) or Winter's data "
-                        "itself (default of Model 6, whose prediction starts with its own continuation stage)")
+                   help="initial guess: a tracking fit of Winter's data (default) or Winter's data itself "
+                        "(Model 6's ablations always start from Winter's data or the full prediction)")
     add_nodes_option(p)
     add_max_iter_option(p, default=DEFAULT_MAX_ITER, result="prediction")
     add_subject_arguments(p)
@@ -48,7 +48,7 @@ def run_predict(args, ui: Ui) -> int:
         limits.STRIDE_TIME_S.check(args.stride_time, where="--stride-time: ")
     model = build_subject_model(args)
     out = check_output_dir(args.out)
-    start = args.start or ("winter" if getattr(model, "swap_pairs", ()) else "fit")
+    start = args.start or "fit"
     opts = PredictOptions(speed_mps=args.speed, start=start, n_nodes=args.nodes, max_iter=args.max_iter)
     extra = {"subject": subject(args)[2], "prediction": True}
     if args.mechanisms:

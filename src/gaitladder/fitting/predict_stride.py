@@ -35,18 +35,20 @@ initial barrier parameter; in one stage the full problem took ~1200 iterations t
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 import math
 import time
 
 import casadi as ca
 import numpy as np
 
+from gaitladder.dynamics.constraints import contact_rows
 from gaitladder.dynamics.kinematics import forward_kinematics
 from gaitladder.dynamics.swap import swap_function_p
 from gaitladder.fitting.effort import SMOOTHNESS_WEIGHT
 from gaitladder.fitting.predict import joint_ranges
-from gaitladder.fitting.stride import DEFAULT_INTERVALS, StrideFit, StrideOptions, _Stride, fit_stride, solve_stride
+from gaitladder.fitting.stride import (DEFAULT_INTERVALS, StrideFit, StrideOptions, _Stride, fit_stride, interpolated_guess,
+                                      solve_stride)
 from gaitladder.frozen import FrozenMap
 from gaitladder.model.events import contacts_after
 
@@ -70,6 +72,7 @@ class _PredictStride(_Stride):
     # Measured: with the contact forces as multiplier bounds, the default-mesh Model 6 prediction ran over 11 min
     # (not finished) against 116 s with constraint rows, at the same objective and starts.
     contact_forces_as_bounds = False
+    degenerate_rows_removed = True
 
     def __init__(self, model, reference, opts, *, speed_mps: float, smoothness_weight: float, welded=None,
                  moment_rate_s: float = MOMENT_RATE_TIME_S, force_rate_s: float = FORCE_RATE_TIME_S,
@@ -86,6 +89,30 @@ class _PredictStride(_Stride):
         500-iteration limit."""
         return np.zeros((len(rows), len(t)))
 
+    def _zeroed_vertical(self, k, phase, rows, P) -> set:
+        """The stride NLP's (lift-off) and the prediction's own zero vertical forces: a landing heel's at its
+        touch-down (:meth:`_continuity`, a foot with one vertical contact) and the contacts released at the swap."""
+        out = super()._zeroed_vertical(k, phase, rows, P)
+        ys = {f: [j for j, r in enumerate(rows) if r[1] == f and r[3] == "y"] for f in self.feet}
+        if self.continuity and k == 0:
+            before = {seg for _, seg, _, _ in contact_rows(self.model, self.phases[-1])}
+            same = dict(zip(self.feet, self.feet[::-1]))
+            out |= {(ys[f][0], 0) for f in self.feet if len(ys[f]) == 1 and same[f] not in before}
+        if self.release_at_swap and k == len(self.phases) - 1:
+            after = set(contacts_after(self.model, self.model.transition_from(phase)))
+            out |= {(j, P - 1) for j, (_, seg, pt, ax) in enumerate(rows)
+                    if ax == "y" and not any(c.segment == seg and c.point == pt for c in after)}
+        return out
+
+    def _continuous_feet(self, k, phase) -> set:
+        """The feet on the ground on both sides of the switch into phase ``k`` (:meth:`_continuity`: both axes)."""
+        if not self.continuity:
+            return set()
+        here = {seg for _, seg, _, _ in contact_rows(self.model, phase)}
+        before = {seg for _, seg, _, _ in contact_rows(self.model, self.phases[k - 1])}
+        same = dict(zip(self.feet, self.feet[::-1])) if k == 0 else {f: f for f in self.feet}
+        return {f for f in here if same[f] in before}
+
     def _build(self):
         super()._build()
         model, T, m, bw = self.model, self.T, self.m, self.bw
@@ -93,7 +120,7 @@ class _PredictStride(_Stride):
         scale = float(model.total_mass_kg)  # N*m per N*m/kg
         effort, mrate, frate, diffs, g, lb, ub = 0, 0, 0, [], [], [], []
         prev = first = None
-        for name, Q, QD, QDD, TAU, LAM, rows, duration, P in self.blocks:
+        for k, (name, Q, QD, QDD, TAU, LAM, rows, duration, P) in enumerate(self.blocks):
             N = (P - 1) // 2
             dt = duration / (P - 1)
             w = np.zeros(P)
@@ -117,16 +144,37 @@ class _PredictStride(_Stride):
                 self._continuity(g, lb, ub, prev, (force, on), {f: f for f in self.feet})
             first = first or (force, on)
             prev = (force, on)
+            # A phase's first point is the previous phase's last (the angles are equal; through the swap the legs'
+            # angles exchange, and both legs have the same ranges): a range there would repeat that point's, a
+            # duplicated active constraint (see _Stride.degenerate_rows_removed).
+            c0 = 1 if self.degenerate_rows_removed else 0
             for _, plus, minus, lo, hi in joint_ranges(model, welded=self.welded):
-                angle = Q[2 + names.index(plus), :] - (Q[2 + names.index(minus), :] if minus is not None else 0.0)
+                angle = Q[2 + names.index(plus), c0:] - (Q[2 + names.index(minus), c0:] if minus is not None else 0.0)
                 g.append(ca.vec(angle))
-                lb.append(np.full(P, lo))
-                ub.append(np.full(P, hi))
+                lb.append(np.full(P - c0, lo))
+                ub.append(np.full(P - c0, hi))
+            before = self.phases[k - 1] if k > 0 else None
             for ph, child, parent in self.phase_welds:
                 if ph == name:  # held at neutral: the same absolute angle as its parent (standing frames)
-                    g.append(ca.vec(Q[2 + names.index(child), :] - Q[2 + names.index(parent), :]))
-                    lb.append(np.zeros(P))
-                    ub.append(np.zeros(P))
+                    # At acceleration level at every point, the angle and rate at the first point unless the previous
+                    # phase holds the same weld (continuity carries them): Hermite-Simpson integrates a zero relative
+                    # acceleration exactly, so the angle stays at neutral at every point. Welding the angle at every
+                    # point instead leaves the relative rate and acceleration a spurious collocation mode (a cubic
+                    # through zero at an interval's three points), which only the joint's moment -- a reaction here,
+                    # not priced by effort -- absorbs: measured, the 1.2 m/s swing-ankle prediction from the full one
+                    # then stopped with Error_In_Step_Computation after 659 iterations.
+                    # With the previous phase welded and the forces continuous (the second stage), the first point's
+                    # acceleration is the previous last point's (same state, moments and forces): not repeated.
+                    i, j = 2 + names.index(child), 2 + names.index(parent)
+                    carried = (before, child, parent) in self.phase_welds
+                    a0 = 1 if carried and self.continuity else 0
+                    rel = [QDD[i, a0:] - QDD[j, a0:]]
+                    if not carried:
+                        rel += [Q[i, 0] - Q[j, 0], QD[i, 0] - QD[j, 0]]
+                    rel = ca.vec(ca.horzcat(*rel))
+                    g.append(rel)
+                    lb.append(np.zeros(rel.numel()))
+                    ub.append(np.zeros(rel.numel()))
         if self.continuity:
             self._continuity(g, lb, ub, prev, first, dict(zip(self.feet, self.feet[::-1])))
         if self.release_at_swap:
@@ -228,9 +276,11 @@ def predict_stride(model, reference, *, speed_mps: float, smoothness_weight: flo
                    force_rate_s: float = FORCE_RATE_TIME_S, x0=None) -> StridePrediction:
     """The effort-minimising half stride of ``model`` at ``speed_mps`` over ``reference``'s half stride.
 
-    ``start="fit"``: from the tracking fit of ``reference`` (:func:`gaitladder.fitting.stride.fit_stride`);
-    ``"winter"``: from the reference's own kinematics (the stride NLP's guess). ``welded``: an ablation's
-    welded segments, for the joint ranges (:func:`gaitladder.fitting.predict.joint_ranges`); ``phase_welds``
+    ``start="fit"``: from the tracking fit of ``reference`` (:func:`gaitladder.fitting.stride.fit_stride`, on the
+    stride fit's own mesh, :data:`gaitladder.fitting.stride.DEFAULT_INTERVALS`, then carried onto this mesh by
+    :func:`gaitladder.fitting.stride.interpolated_guess`); ``"winter"``: from the reference's own kinematics (the
+    stride NLP's guess; not dynamically consistent: the first stage from it is erratic, docs/prediction.md).
+    ``welded``: an ablation's welded segments, for the joint ranges (:func:`gaitladder.fitting.predict.joint_ranges`); ``phase_welds``
     and ``release_at_swap``: an ablation's per-phase welds and released contacts (module docstring).
     ``options.intervals`` default :data:`PREDICTION_INTERVALS`. ``x0``: a solution vector of this NLP's layout
     (same description and mesh, e.g. the full model's prediction for the ``swing_ankle`` ablation, whose
@@ -240,14 +290,20 @@ def predict_stride(model, reference, *, speed_mps: float, smoothness_weight: flo
         raise ValueError(f"speed_mps must be a positive speed, got {speed_mps!r}")
     opts = options or StrideOptions(intervals=PREDICTION_INTERVALS)
     t0 = time.perf_counter()
-    tracked = fit_stride(model, reference, options=opts) if start == "fit" and x0 is None else None
+    tracked = None
+    if start == "fit" and x0 is None:
+        # The tracking fit on its own mesh (DEFAULT_INTERVALS: 60 IPOPT iterations on Winter's stride; 119 on the
+        # prediction's finer loading mesh), carried onto the prediction's mesh.
+        tracked = fit_stride(model, reference, options=replace(opts, intervals=FrozenMap(
+            {k: DEFAULT_INTERVALS.get(k, v) for k, v in opts.intervals.items()})))
     common = dict(speed_mps=speed_mps, smoothness_weight=smoothness_weight, welded=welded,
                   phase_welds=phase_welds, release_at_swap=release_at_swap, moment_rate_s=moment_rate_s)
     # Stage 1 (continuation): no continuity, a third of the GRF-rate time.
     easy = _PredictStride(model, reference, opts, force_rate_s=force_rate_s / 3.0, continuity=False, **common)
     if x0 is not None and np.size(x0) != easy.lbx.size:
         raise ValueError(f"x0 has {np.size(x0)} values; this half-stride NLP has {easy.lbx.size}")
-    sol1 = solve_stride(easy, opts, x0=x0 if x0 is not None else None if tracked is None else tracked.x)
+    start_x = x0 if x0 is not None else None if tracked is None else interpolated_guess(tracked, easy)
+    sol1 = solve_stride(easy, opts, x0=start_x)
     nlp = _PredictStride(model, reference, opts, force_rate_s=force_rate_s, continuity=True, **common)
     sol = solve_stride(nlp, opts, x0=sol1.x, ipopt_options={"ipopt.mu_init": WARM_MU_INIT})
     terms = ca.Function("terms", [nlp.nlp["x"]], [nlp.terms[k] for k in ("effort", "smoothness", "moment_rate",

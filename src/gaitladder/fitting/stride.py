@@ -188,6 +188,17 @@ class _Stride:
     Winter's stride against 149 with them as constraint rows, same optimum); False: as constraint rows, the form
     the prediction's objective and continuation were tuned with."""
 
+    degenerate_rows_removed = False
+    """With the contact forces as constraint rows: leave out the inequality rows that an equality makes degenerate
+    at a point -- a vertical force fixed at zero (lift-off, a prediction's soft landing) and its unilateral row, the
+    friction cone of a foot whose load is fixed at zero there (its horizontal forces fixed at zero instead), a landing
+    landmark's above-ground row at the point where its height is fixed at zero, and at a phase's first point (the
+    previous phase's last: equal coordinates, through the swap with the legs relabelled) the above-ground rows and,
+    for a foot whose forces a subclass carries across the switch (:meth:`_continuous_feet`), its friction cone and
+    single unilateral row. Duplicated active constraints break
+    IPOPT's constraint qualification (LICQ): its KKT matrix is then near-singular at every iteration. Off for the
+    tracking fit (its forces are bounds; its iterations are the measured ones)."""
+
     def __init__(self, model, reference, opts: StrideOptions):
         self.model, self.ref, self.opts = model, reference, opts
         self.phases = tuple(p.name for p in model.phases)
@@ -299,11 +310,16 @@ class _Stride:
             # forces: unilateral (the multipliers' bounds), friction per foot
             fx = {f: 0 for f in self.feet}
             fy = {f: 0 for f in self.feet}
+            zeroed = self._zeroed_vertical(k, name, rows, P) if self.degenerate_rows_removed else set()
+            carried = self._continuous_feet(k, name) if self.degenerate_rows_removed else set()
             for j, (_, seg, _, ax) in enumerate(rows):
                 force = -LAM[j, :]
                 if ax == "y":
                     if not self.contact_forces_as_bounds:
-                        self._ineq(force / self.bw, 0.0, np.inf)
+                        drop = {c for jj, c in zeroed if jj == j}
+                        if seg in carried and sum(1 for r in rows if r[1] == seg and r[3] == "y") == 1:
+                            drop.add(0)  # the foot's one vertical force, equal to the previous point's (>= 0 there)
+                        self._ineq(force[:, _cols_without(P, drop)] / self.bw, 0.0, np.inf)
                     fy[seg] = fy[seg] + force
                 else:
                     fx[seg] = fx[seg] + force
@@ -311,16 +327,32 @@ class _Stride:
                 if isinstance(fy[f], ca.MX):
                     # A foot lifting off has all its multipliers fixed at 0 at the phase's last point: no cone there.
                     cols = slice(0, P - 1) if f in released else slice(0, P)
+                    unloaded = self._unloaded_columns(f, rows, zeroed, P)
+                    if unloaded:
+                        for j in (j for j, r in enumerate(rows) if r[1] == f and r[3] == "x"):
+                            self._eq(LAM[j, sorted(unloaded)])  # zero load, so no friction: the cone's only point
+                    if unloaded or f in carried:  # a carried foot's cone holds at the previous phase's last point
+                        cols = _cols_without(P, unloaded | ({0} if f in carried else set())
+                                             | ({P - 1} if f in released else set()))
                     mu = FRICTION_COEFFICIENT
                     self._ineq((mu * fy[f][:, cols] - fx[f][:, cols]) / self.bw, 0.0, np.inf)
                     self._ineq((mu * fy[f][:, cols] + fx[f][:, cols]) / self.bw, 0.0, np.inf)
             # landmarks not in contact stay above the ground
             pts = eq.points_fn.map(P)(Q)
             in_contact = {(c.segment, c.point) for c in model.phase(name).contacts}
+            t_end = model.transition_from(name)
+            lands = (new_contact(model, t_end) if self.degenerate_rows_removed and t_end.event == HEEL_STRIKE
+                     else None)
+            # The first point is the previous phase's last (through the swap, the legs relabelled): a landmark's
+            # height there is held by that point's row, pin or landing equality already.
+            c0 = 1 if self.degenerate_rows_removed else 0
             for f in self.feet:
                 for lm in ("heel", "mtp"):
                     if (f, lm) not in in_contact:
-                        self._ineq(_row(pts, eq, eq.point_names.index(f"{f}.{lm}")), 0.0, np.inf)
+                        # the landing landmark's height is an equality at the phase's end (_landing): no row there
+                        last = lands is not None and (lands.segment, lands.point) == (f, lm)
+                        self._ineq(_row(pts, eq, eq.point_names.index(f"{f}.{lm}"))[:, c0:P - 1 if last else P],
+                                   0.0, np.inf)
             # contact heights and velocities where a contact starts
             if k == 0:
                 # The start's contacts are the end's (through the swap): constrained there, not twice.
@@ -420,6 +452,26 @@ class _Stride:
                 released.add(c.segment)
         return lb, ub, released
 
+    def _zeroed_vertical(self, k, phase, rows, P) -> set:
+        """``(row, column)`` of the vertical multipliers of phase ``k`` that an equality of this NLP fixes at zero:
+        with the forces as rows, the contact released at the phase's end (lift-off)."""
+        t = self.model.transition_from(phase)
+        if self.contact_forces_as_bounds or t.event != TOE_OFF or t.swap:
+            return set()
+        c = lost_contact(self.model, t)
+        return {(j, P - 1) for j, (_, sg, pt, ax) in enumerate(rows) if (sg, pt, ax) == (c.segment, c.point, "y")}
+
+    def _continuous_feet(self, k, phase) -> set:
+        """The feet of phase ``k`` whose forces (both axes) at its first point are equated to the previous phase's
+        last point (through the swap for the first phase) by an equality of this NLP: none in the stride fit."""
+        return set()
+
+    @staticmethod
+    def _unloaded_columns(foot, rows, zeroed, P) -> set:
+        """The columns where every vertical multiplier of ``foot`` is in ``zeroed``: the foot carries no load."""
+        ys = [j for j, r in enumerate(rows) if r[1] == foot and r[3] == "y"]
+        return {c for c in range(P) if ys and all((j, c) in zeroed for j in ys)}
+
     def _second_on_segment(self, phase, contact) -> bool:
         rows = contact_rows(self.model, phase)
         return not any(seg == contact.segment and pt == contact.point and ax == "x" for _, seg, pt, ax in rows)
@@ -446,6 +498,11 @@ class _Stride:
             p = eq.points_fn(qs)[:, eq.point_names.index(f"{segment}.{landmark}")]
             fns[key] = ca.Function("pt", [qs, qds], [p, ca.jtimes(p, qs, qds)])
         return fns[key](q, qd)
+
+
+def _cols_without(P, drop) -> list:
+    """Columns ``0..P-1`` except those in ``drop``."""
+    return [c for c in range(P) if c not in drop]
 
 
 def _row(pts, eq, j):

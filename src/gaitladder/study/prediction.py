@@ -85,8 +85,13 @@ def run_prediction(model: ModelDescription, *, options: PredictOptions, stride_t
         from gaitladder.fitting.stride import DEFAULT_SWITCH_PCT, StrideOptions
         from gaitladder.products.prediction import predict_stride_summary
         say = progress or (lambda msg: None)
+        # An ablation cannot follow Winter's kinematics (flat feet through Winter's heel rise, straight knees), so
+        # its tracking fit is a poor and costly start: measured at 1.2 m/s, the heel-rise ablation's fit had not
+        # finished after 3 min, the knees' took 33 s and the prediction from it 76 s more, against 18 s in all
+        # from Winter's kinematics. An ablation starts from Winter's kinematics (or from the full prediction).
+        start = "winter" if ab is not None else options.start
         say(f"{target.name}: half-stride prediction ({ref.duration_s:g} s) at {options.speed_mps:g} m/s, start "
-            f"{options.start}")
+            f"{start}")
         phases = [p.name for p in target.phases]
         sopts = StrideOptions(max_iter=options.max_iter, switch_guess_pct=DEFAULT_SWITCH_PCT[:len(phases) - 1],
                               intervals=FrozenMap({k: v for k, v in PREDICTION_INTERVALS.items() if k in phases}))
@@ -100,7 +105,7 @@ def run_prediction(model: ModelDescription, *, options: PredictOptions, stride_t
                 and ab is not None and ab.phase_welds):
             x0 = start_from.result.fit.x
         pred = predict_stride(target, ref, speed_mps=options.speed_mps, smoothness_weight=options.smoothness_weight,
-                              x0=x0, start=options.start, options=sopts, welded=None if ab is None else ab.welded,
+                              x0=x0, start=start, options=sopts, welded=None if ab is None else ab.welded,
                               phase_welds=() if ab is None else ab.phase_welds,
                               release_at_swap=ab is not None and ab.release_at_swap)
         say(f"{target.name}: {pred.fit.message}, effort {pred.effort:.4g}, {pred.wall_time_s:.1f} s")
