@@ -391,35 +391,37 @@ def test_model6_swing_ankle_ablation_converges_from_the_full_prediction_with_the
         predict_stride(ab.model, ref, speed_mps=1.2, options=opts, phase_welds=ab.phase_welds, x0=full.fit.x[:-1])
 
 
-def _active_jacobian_rank_gap(nlp, x, *, tol=1e-7):
-    """Smallest over largest singular value of the Jacobian of the equalities, the inequality rows within ``tol`` of
-    a bound and the variables at a bound, at ``x``: ~1e-16 when an active constraint repeats another (LICQ fails)."""
+def _active_jacobian_deficiency(nlp, x, *, tol=1e-7, rel=1e-14):
+    """How many singular values of the active constraints' Jacobian at ``x`` are below ``rel`` times the largest
+    (the equalities, the inequality rows within ``tol`` of a bound, the variables at a bound): each is an active
+    constraint that repeats others (IPOPT's constraint qualification, LICQ, fails)."""
     X = nlp.nlp["x"]
     g, J = (np.asarray(ca.DM(v)) for v in ca.Function("gj", [X], [nlp.nlp["g"], ca.jacobian(nlp.nlp["g"], X)])(x))
     g = g.ravel()
     act = (nlp.lbg == nlp.ubg) | (np.abs(g - nlp.lbg) < tol) | (np.abs(g - nlp.ubg) < tol)
     at_bound = (np.abs(x - nlp.lbx) < tol) | (np.abs(x - nlp.ubx) < tol)
-    A = np.vstack([J[act], np.eye(x.size)[at_bound]])
-    sv = np.linalg.svd(A, compute_uv=False)
-    return sv[-1] / sv[0]
+    sv = np.linalg.svd(np.vstack([J[act], np.eye(x.size)[at_bound]]), compute_uv=False)
+    return int(np.sum(sv < rel * sv[0]))
 
 
-def test_model6_prediction_has_no_repeated_active_constraints(coarse_m6_prediction):
-    """At the coarse prediction's optimum the active constraints' Jacobian has full row rank (IPOPT's constraint
-    qualification); the same NLP with every unilateral, friction, above-ground, joint-range row kept at the
-    points where an equality already fixes their quantity (a lift-off's zero force, the soft landing, a landmark
-    pinned until its release, a switch point's angles) is rank deficient at the same point."""
+def test_model6_prediction_leaves_out_repeated_active_constraints(coarse_m6_prediction):
+    """At the coarse prediction's optimum, the NLP with every unilateral, friction, above-ground and joint-range row
+    kept where an equality already fixes its quantity (a lift-off's zero force, the soft landing, a landmark pinned
+    until its release, a switch point's angles, a foot's force carried across a switch) has several repeated active
+    constraints; the prediction's NLP leaves them out. At most one may remain: a landmark's above-ground row at the
+    half stride's first point repeats the last point's through the swap (active when the foot lands flat), kept
+    because leaving it out changed IPOPT's path for the worse (docs/prediction.md)."""
     from gaitladder.fitting.predict_stride import _PredictStride
     from gaitladder.fitting.effort import SMOOTHNESS_WEIGHT
     m6, ref, opts, pred = coarse_m6_prediction
     x = pred.fit.x
     kept = _PredictStride(m6, ref, opts, speed_mps=1.2, smoothness_weight=SMOOTHNESS_WEIGHT)
     assert kept.lbx.size == x.size
-    assert _active_jacobian_rank_gap(kept, x) > 1e-12
 
     class _Repeated(_PredictStride):
         degenerate_rows_removed = False
 
     repeated = _Repeated(m6, ref, opts, speed_mps=1.2, smoothness_weight=SMOOTHNESS_WEIGHT)
     assert repeated.lbg.size > kept.lbg.size
-    assert _active_jacobian_rank_gap(repeated, x) < 1e-13
+    assert _active_jacobian_deficiency(kept, x) <= 1
+    assert _active_jacobian_deficiency(repeated, x) >= 3

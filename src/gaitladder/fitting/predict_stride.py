@@ -30,8 +30,12 @@ the half stride); a prediction changes these things:
   (their vertical force zero at the swing heel strike).
 
 It is solved in two stages (a continuation): first without the continuity constraints and with a third of
-``t_F`` (converges in ~200 iterations from Winter's kinematics), then the full problem from there with a small
-initial barrier parameter; in one stage the full problem took ~1200 iterations to the same optimum.
+``t_F``, then the full problem from there with a small initial barrier parameter (measured at 1.2 and 1.325 m/s
+from the tracking fit: ~70 + 16 iterations). The NLP leaves out the inequality rows an equality already fixes at
+their point (:attr:`gaitladder.fitting.stride._Stride.degenerate_rows_removed`, :meth:`_PredictStride._zeroed_vertical`,
+:meth:`_PredictStride._continuous_feet`, the joint ranges at a phase's first point): repeated active constraints
+made IPOPT's KKT matrix near-singular at every iteration (the 1.2 m/s second stage: 1754 iterations with them,
+63 without, same optimum).
 """
 from __future__ import annotations
 
@@ -47,8 +51,8 @@ from gaitladder.dynamics.kinematics import forward_kinematics
 from gaitladder.dynamics.swap import swap_function_p
 from gaitladder.fitting.effort import SMOOTHNESS_WEIGHT
 from gaitladder.fitting.predict import joint_ranges
-from gaitladder.fitting.stride import (DEFAULT_INTERVALS, StrideFit, StrideOptions, _Stride, fit_stride, interpolated_guess,
-                                      solve_stride)
+from gaitladder.fitting.stride import (DEFAULT_INTERVALS, StrideFit, StrideOptions, _Stride, fit_stride,
+                                      interpolated_guess, solve_stride)
 from gaitladder.frozen import FrozenMap
 from gaitladder.model.events import contacts_after
 
@@ -280,8 +284,8 @@ def predict_stride(model, reference, *, speed_mps: float, smoothness_weight: flo
     stride fit's own mesh, :data:`gaitladder.fitting.stride.DEFAULT_INTERVALS`, then carried onto this mesh by
     :func:`gaitladder.fitting.stride.interpolated_guess`); ``"winter"``: from the reference's own kinematics (the
     stride NLP's guess; not dynamically consistent: the first stage from it is erratic, docs/prediction.md).
-    ``welded``: an ablation's welded segments, for the joint ranges (:func:`gaitladder.fitting.predict.joint_ranges`); ``phase_welds``
-    and ``release_at_swap``: an ablation's per-phase welds and released contacts (module docstring).
+    ``welded``: an ablation's welded segments, for the joint ranges (:func:`gaitladder.fitting.predict.joint_ranges`);
+    ``phase_welds`` and ``release_at_swap``: an ablation's per-phase welds and released contacts (module docstring).
     ``options.intervals`` default :data:`PREDICTION_INTERVALS`. ``x0``: a solution vector of this NLP's layout
     (same description and mesh, e.g. the full model's prediction for the ``swing_ankle`` ablation, whose
     description is the full model's): the first stage starts there instead (``start`` is then not used).

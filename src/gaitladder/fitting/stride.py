@@ -53,7 +53,7 @@ from gaitladder.dynamics.swap import moment_swap, swap_function_p
 from gaitladder.fitting.ipopt import ipopt_solver
 from gaitladder.frozen import FrozenMap
 from gaitladder.model.description import swapped_name
-from gaitladder.model.events import HEEL_STRIKE, TOE_OFF, lost_contact, new_contact
+from gaitladder.model.events import HEEL_STRIKE, TOE_OFF, _lost_contacts, lost_contact, new_contact
 from gaitladder.simulation.state import consistent_state
 
 FRICTION_COEFFICIENT = 0.8
@@ -193,9 +193,9 @@ class _Stride:
     at a point -- a vertical force fixed at zero (lift-off, a prediction's soft landing) and its unilateral row, the
     friction cone of a foot whose load is fixed at zero there (its horizontal forces fixed at zero instead), a landing
     landmark's above-ground row at the point where its height is fixed at zero, and at a phase's first point (the
-    previous phase's last: equal coordinates, through the swap with the legs relabelled) the above-ground rows and,
-    for a foot whose forces a subclass carries across the switch (:meth:`_continuous_feet`), its friction cone and
-    single unilateral row. Duplicated active constraints break
+    previous phase's last: equal coordinates) the above-ground row of the landmark released there (pinned at that
+    point) and, for a foot whose forces a subclass carries across the switch (:meth:`_continuous_feet`), its friction
+    cone and single unilateral row. Duplicated active constraints break
     IPOPT's constraint qualification (LICQ): its KKT matrix is then near-singular at every iteration. Off for the
     tracking fit (its forces are bounds; its iterations are the measured ones)."""
 
@@ -343,15 +343,22 @@ class _Stride:
             t_end = model.transition_from(name)
             lands = (new_contact(model, t_end) if self.degenerate_rows_removed and t_end.event == HEEL_STRIKE
                      else None)
-            # The first point is the previous phase's last (through the swap, the legs relabelled): a landmark's
-            # height there is held by that point's row, pin or landing equality already.
-            c0 = 1 if self.degenerate_rows_removed else 0
+            # A phase's first point is the previous phase's last (through the swap for the first phase, the legs
+            # relabelled): there the height of a landmark released at the switch is a pin's equality already.
+            # (Every landmark's first-point row repeats the previous last point's row, pin or landing equality, but
+            # leaving them all out made the 1.2 m/s prediction take 175 s instead of 54 -- IPOPT's path changed --
+            # and leaving out the first phase's too, >5 min: measured once each, not kept.)
+            t_in = model.transition_from(self.phases[k - 1])
+            left = {(swapped_name(model, c.segment) if t_in.swap else c.segment, c.point)
+                    for c in _lost_contacts(model, t_in)}
             for f in self.feet:
                 for lm in ("heel", "mtp"):
                     if (f, lm) not in in_contact:
                         # the landing landmark's height is an equality at the phase's end (_landing): no row there
                         last = lands is not None and (lands.segment, lands.point) == (f, lm)
-                        self._ineq(_row(pts, eq, eq.point_names.index(f"{f}.{lm}"))[:, c0:P - 1 if last else P],
+                        first = self.degenerate_rows_removed and (f, lm) in left
+                        self._ineq(_row(pts, eq, eq.point_names.index(f"{f}.{lm}"))[:, 1 if first else 0:
+                                                                                    P - 1 if last else P],
                                    0.0, np.inf)
             # contact heights and velocities where a contact starts
             if k == 0:

@@ -90,8 +90,6 @@ def run_prediction(model: ModelDescription, *, options: PredictOptions, stride_t
         # finished after 3 min, the knees' took 33 s and the prediction from it 76 s more, against 18 s in all
         # from Winter's kinematics. An ablation starts from Winter's kinematics (or from the full prediction).
         start = "winter" if ab is not None else options.start
-        say(f"{target.name}: half-stride prediction ({ref.duration_s:g} s) at {options.speed_mps:g} m/s, start "
-            f"{start}")
         phases = [p.name for p in target.phases]
         sopts = StrideOptions(max_iter=options.max_iter, switch_guess_pct=DEFAULT_SWITCH_PCT[:len(phases) - 1],
                               intervals=FrozenMap({k: v for k, v in PREDICTION_INTERVALS.items() if k in phases}))
@@ -104,6 +102,8 @@ def run_prediction(model: ModelDescription, *, options: PredictOptions, stride_t
                 and start_from.result.fit.model.phases == target.phases and start_from.ablation is None
                 and ab is not None and ab.phase_welds):
             x0 = start_from.result.fit.x
+        say(f"{target.name}: half-stride prediction ({ref.duration_s:g} s) at {options.speed_mps:g} m/s, start "
+            f"{'the full prediction' if x0 is not None else start}")
         pred = predict_stride(target, ref, speed_mps=options.speed_mps, smoothness_weight=options.smoothness_weight,
                               x0=x0, start=start, options=sopts, welded=None if ab is None else ab.welded,
                               phase_welds=() if ab is None else ab.phase_welds,
