@@ -195,9 +195,9 @@ class _Stride:
     landmark's above-ground row at the point where its height is fixed at zero, and at a phase's first point (the
     previous phase's last: equal coordinates) the above-ground row of the landmark released there (pinned at that
     point) and, for a foot whose forces a subclass carries across the switch (:meth:`_continuous_feet`), its friction
-    cone and single unilateral row. Duplicated active constraints break
-    IPOPT's constraint qualification (LICQ): its KKT matrix is then near-singular at every iteration. Off for the
-    tracking fit (its forces are bounds; its iterations are the measured ones)."""
+    cone and single unilateral row. Duplicated active constraints break IPOPT's constraint qualification (LICQ):
+    its KKT matrix is then near-singular at every iteration (the Model 6 prediction: docs/prediction.md, solver
+    notes). Off for the tracking fit (its forces are bounds; its NLP and iterations stay the measured ones)."""
 
     def __init__(self, model, reference, opts: StrideOptions):
         self.model, self.ref, self.opts = model, reference, opts
@@ -346,17 +346,17 @@ class _Stride:
             # A phase's first point is the previous phase's last (through the swap for the first phase, the legs
             # relabelled): there the height of a landmark released at the switch is a pin's equality already.
             # (Every landmark's first-point row repeats the previous last point's row, pin or landing equality, but
-            # leaving them all out made the 1.2 m/s prediction take 175 s instead of 54 -- IPOPT's path changed --
+            # leaving them all out made the 1.2 m/s prediction take 175 s instead of ~50 -- IPOPT's path changed --
             # and leaving out the first phase's too, >5 min: measured once each, not kept.)
             t_in = model.transition_from(self.phases[k - 1])
-            left = {(swapped_name(model, c.segment) if t_in.swap else c.segment, c.point)
-                    for c in _lost_contacts(model, t_in)}
+            left = ({(swapped_name(model, c.segment) if t_in.swap else c.segment, c.point)
+                     for c in _lost_contacts(model, t_in)} if self.degenerate_rows_removed else set())
             for f in self.feet:
                 for lm in ("heel", "mtp"):
                     if (f, lm) not in in_contact:
                         # the landing landmark's height is an equality at the phase's end (_landing): no row there
                         last = lands is not None and (lands.segment, lands.point) == (f, lm)
-                        first = self.degenerate_rows_removed and (f, lm) in left
+                        first = (f, lm) in left
                         self._ineq(_row(pts, eq, eq.point_names.index(f"{f}.{lm}"))[:, 1 if first else 0:
                                                                                     P - 1 if last else P],
                                    0.0, np.inf)
