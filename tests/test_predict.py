@@ -332,7 +332,9 @@ def test_model6_swing_ankle_ablation_welds_the_swinging_foot_only_while_it_swing
     full, _ = _coarse_stride_nlp(m6)
     welded, _ = _coarse_stride_nlp(ab.model, phase_welds=ab.phase_welds)
     points = sum(b[-1] for b in full.blocks if b[0] in ("foot_flat", "heel_rise"))
-    assert welded.lbg.size - full.lbg.size == points  # one weld row per point of the swing phases
+    # the weld at acceleration level at every point of the swing phases but heel_rise's first (foot_flat's last:
+    # same state, moments and forces), and the angle and its rate where it starts (foot_flat's first point)
+    assert welded.lbg.size - full.lbg.size == (points - 1) + 2
     # The swing ankle's moment is the weld's reaction there: no effort for it.
     X = welded.nlp["x"]
     x = np.array(welded.x0, dtype=float)
@@ -406,3 +408,39 @@ def test_only_the_ablations_that_keep_the_layout_start_from_the_full_prediction(
     for model, mech in ((m6, "heel_rise"), (m6, None), (m5, "swing_ankle")):
         with pytest.raises(ValueError, match="start_from: a full prediction"):
             run_prediction(model, options=opts, mechanism=mech, start_from=full)
+
+
+def _active_jacobian_deficiency(nlp, x, *, tol=1e-7, rel=1e-14):
+    """How many singular values of the active constraints' Jacobian at ``x`` are below ``rel`` times the largest
+    (the equalities, the inequality rows within ``tol`` of a bound, the variables at a bound): each is an active
+    constraint that repeats others (IPOPT's constraint qualification, LICQ, fails)."""
+    X = nlp.nlp["x"]
+    g, J = (np.asarray(ca.DM(v)) for v in ca.Function("gj", [X], [nlp.nlp["g"], ca.jacobian(nlp.nlp["g"], X)])(x))
+    g = g.ravel()
+    act = (nlp.lbg == nlp.ubg) | (np.abs(g - nlp.lbg) < tol) | (np.abs(g - nlp.ubg) < tol)
+    at_bound = (np.abs(x - nlp.lbx) < tol) | (np.abs(x - nlp.ubx) < tol)
+    sv = np.linalg.svd(np.vstack([J[act], np.eye(x.size)[at_bound]]), compute_uv=False)
+    return int(np.sum(sv < rel * sv[0]))
+
+
+def test_model6_prediction_leaves_out_repeated_active_constraints(coarse_m6_prediction):
+    """At the coarse prediction's optimum, the NLP with every unilateral, friction, above-ground and joint-range row
+    kept where an equality already fixes its quantity (a lift-off's zero force, the soft landing, a landmark pinned
+    until its release, a switch point's angles, a foot's force carried across a switch) has several repeated active
+    constraints; the prediction's NLP leaves them out. At most one may remain: a landmark's above-ground row at the
+    half stride's first point repeats the last point's through the swap (active when the foot lands flat), kept
+    because leaving it out changed IPOPT's path for the worse (docs/prediction.md)."""
+    from gaitladder.fitting.predict_stride import _PredictStride
+    from gaitladder.fitting.effort import SMOOTHNESS_WEIGHT
+    m6, ref, opts, pred = coarse_m6_prediction
+    x = pred.fit.x
+    kept = _PredictStride(m6, ref, opts, speed_mps=1.2, smoothness_weight=SMOOTHNESS_WEIGHT)
+    assert kept.lbx.size == x.size
+
+    class _Repeated(_PredictStride):
+        degenerate_rows_removed = False
+
+    repeated = _Repeated(m6, ref, opts, speed_mps=1.2, smoothness_weight=SMOOTHNESS_WEIGHT)
+    assert repeated.lbg.size > kept.lbg.size
+    assert _active_jacobian_deficiency(kept, x) <= 1
+    assert _active_jacobian_deficiency(repeated, x) >= 3
