@@ -6,7 +6,10 @@ other foot leaves before the stance foot is flat, :func:`stride_order`) has its 
 duration; the durations add up to the reference's half stride, so the switch
 times are decision variables. At every point the decision variables are
 ``q, q', q''`` (root position m, segment angles rad), the joint moments
-(N*m, scaled by body mass) and the phase's contact multipliers ``lambda`` (N).
+(N*m, scaled by body mass and height) and the phase's contact multipliers ``lambda`` (N, scaled by body
+weight). The NLP sees them, and its constraint rows, in the subject's own units: lengths by its height, times by
+its half stride (:data:`SCALE_HEIGHT_M`, :data:`SCALE_HALF_STRIDE_S`), so a dynamically similar subject is the
+same numbers as the paper's.
 
 Constraints (the model's data decide which):
 
@@ -66,10 +69,15 @@ under the fit's moments follows the fit to <= 0.08 deg through double support an
 TRACKING_OBJECTIVE_SCALING = 100.0
 """IPOPT's ``obj_scaling_factor`` for the tracking objective (the optimum is the same; another objective on the same
 NLP, e.g. a prediction's, is solved unscaled). The cost is ~5e-3 at Winter's optimum: scaled to ~0.5 it weighs
-against the constraints in IPOPT's steps; measured on Winter's stride from three switch guesses, 60-74 iterations
-instead of 88-115 (factor 10: 66-87, 1000: 31-174)."""
+against the constraints in IPOPT's steps. Measured on eight fits (Winter's table at 80 kg/1.8 m, 63/1.63, 55/1.55,
+95/1.95; the two lab trials' right strides in both phase orders), IPOPT iterations: factor 100, 13-71 (median 26);
+1000, 12-66 (25.5); 10, 25-83 (39); 1, 24-114 (39.5)."""
 TRACKING_PIVOT_ORDER = 7
 """MUMPS's ordering of the tracking fit: 7, MUMPS's automatic choice (see :func:`solve_stride`)."""
+SCALE_HEIGHT_M = 1.8
+"""Body height (m) at which the NLP's length scale is 1 m: the paper's subject."""
+SCALE_HALF_STRIDE_S = 0.5 * 1.1396
+"""Half-stride time (s) at which the NLP's time scale is 1 s: Winter's natural cadence (stride 1.1396 s)."""
 DEFAULT_SWITCH_PCT = (8.0, 12.0, 34.0)
 """Initial guess of the switch times, % of the stride: foot flat, contralateral toe-off, heel rise."""
 PHASE_ORDERS = ("flat_first", "events", "toe_off_first")
@@ -101,11 +109,13 @@ class StrideOptions:
         ``"flat_first"`` (default): the built Model 6, whatever the reference. ``"events"``: the reference's own
         order, :func:`stride_order` -- a reference whose foot is flat first (Winter's) keeps the built Model 6 and
         ``switch_guess_pct``; one whose other foot leaves first fits ``toe_off_first``, its switches guessed at its
-        own events. Not the default: on the two lab trials ``toe_off_first`` tracked better but did not converge
-        in 500 IPOPT iterations, where Schreiber & Moissenet's ``flat_first`` fit converges (``stride_order``).
+        own events. Not the default, so that a fit's sequence does not change with its subject's events unasked;
+        on the two lab trials' right strides ``toe_off_first`` tracks closer and both orders converge
+        (:func:`stride_order`).
     reference_points : {"resample", "own"}
         How the cost reads the reference between its points: ``"resample"`` (default) a not-a-knot cubic spline
-        onto 101 points of the half stride, then linear; ``"own"`` linear through the reference's own points, so
+        onto 101 points of the half stride (and two beyond each end), then a cubic spline through them, so the
+        cost is smooth in the switch times; ``"own"`` linear through the reference's own points, so
         exact there -- for a trajectory given at a fit's own mesh (a synthetic truth: a spline through its kinks
         at the contact switches overshoots between them).
     """
@@ -227,8 +237,15 @@ class _Stride:
         if self.opts.reference_points == "own":
             grid, vals = t, np.column_stack([ref.angles_rad, feet])
         else:
-            grid = np.linspace(0.0, self.T, 101)
+            # Two spacings beyond each end, the spline's own extrapolation: CasADi's B-spline is zero outside its
+            # grid, and the last point's time, T, may round a hair past it.
+            grid = np.linspace(-0.02 * self.T, 1.02 * self.T, 105)
             vals = np.column_stack([CubicSpline(t, ref.angles_rad, axis=0)(grid), CubicSpline(t, feet, axis=0)(grid)])
+            # A cubic spline through them, not linear: the cost is then smooth in the switch times. Linear, its
+            # slope jumped at each of the 101 points; a switch that came to rest on one (s2mLab; Winter's table
+            # scaled to 63 kg, 1.63 m: foot flat 0.001 % of the half stride from a point) left IPOPT cycling there
+            # with the dual infeasibility stuck at 8e-4 for 440 iterations (its gradient in the two durations).
+            return ca.interpolant("stride_reference", "bspline", [grid], vals.ravel(order="C").tolist())
         return ca.interpolant("stride_reference", "linear", [grid], vals.ravel(order="C").tolist())
 
     def _guess(self, t):
@@ -242,6 +259,15 @@ class _Stride:
         names = model.segment_names
         mass = float(model.total_mass_kg)
         tau_scale = mass * float(model.height_m)
+        # The NLP's scales in the subject's own units: lengths by its height, times by its half stride (the values
+        # at the paper's subject on Winter's half stride are the ones tuned there: 5 m/s or rad/s, 50 m/s^2 or
+        # rad/s^2). A dynamically similar subject (lengths ~ height, times ~ sqrt(height): equal Froude number)
+        # then has the same scaled NLP, not one whose root coordinates, rates and durations are a few % off.
+        length, clock = float(model.height_m) / SCALE_HEIGHT_M, self.T / SCALE_HALF_STRIDE_S
+        q_unit = np.array([length, length] + [1.0] * (n - 2))  # root m, segment angles rad
+        qd_unit, qdd_unit = 5.0 * q_unit / clock, 50.0 * q_unit / clock ** 2
+        self.units = {"q": q_unit, "qd": qd_unit, "qdd": qdd_unit, "length": length, "time": clock}
+        force_scale = np.array([tau_scale / length] * 2 + [tau_scale] * (n - 2))  # root rows N, angle rows N*m
         refun = self._reference_functions()
         eq0 = self.eqs[0]
         start = self.ref.initial_state(self.phases[0])
@@ -249,13 +275,16 @@ class _Stride:
         qd_start = np.array([start.velocities_rps[c] for c in eq0.coordinates])
         pct = np.array(opts.switch_guess_pct) / 100.0 / 0.5 * self.T
         edges = np.concatenate([[0.0], pct, [self.T]])
-        durations = [self._var((1, 1), 0.01 * self.T, self.T, edges[k + 1] - edges[k])
-                     for k in range(len(self.phases))]
-        self._eq(sum(durations) - self.T)
+        durations = [self._var((1, 1), 0.01 * self.T / clock, self.T / clock, (edges[k + 1] - edges[k]) / clock)
+                     * clock for k in range(len(self.phases))]
+        self._eq((sum(durations) - self.T) / clock)
         self.blocks = []
         cost = 0
         prev = None
         t0 = 0
+        # The reference is read at the points' times stretched onto the half stride (the durations' sum is T at a
+        # solution, not between): every point stays inside the reference's grid whatever the iterate.
+        stretch = self.T / sum(durations)
         first_q = first_qd = first_tau = None
         for k, (name, eq) in enumerate(zip(self.phases, self.eqs)):
             N = int(opts.intervals[name])
@@ -267,9 +296,9 @@ class _Stride:
             gqdd = np.vstack([np.zeros((2, P)), gd.T])
             if k == 0:
                 gq[:, 0], gqd[:, 0] = q_start, qd_start
-            Q = self._var((n, P), -np.inf, np.inf, gq)
-            QD = self._var((n, P), -np.inf, np.inf, gqd) * 5.0
-            QDD = self._var((n, P), -np.inf, np.inf, gqdd / 50.0) * 50.0
+            Q = _scaled(self._var((n, P), -np.inf, np.inf, gq / q_unit[:, None]), q_unit)
+            QD = _scaled(self._var((n, P), -np.inf, np.inf, gqd / qd_unit[:, None]), qd_unit)
+            QDD = _scaled(self._var((n, P), -np.inf, np.inf, gqdd / qdd_unit[:, None]), qdd_unit)
             TAU = self._var((m, P), -6.0, 6.0, self.ref.at(tg)[2].T / tau_scale) * tau_scale
             rows = contact_rows(model, name)
             r = len(rows)
@@ -280,22 +309,22 @@ class _Stride:
             LAM = self._var((r, P), lam_lb, lam_ub, np.clip(self._multiplier_guess(rows, tg), lam_lb, lam_ub)) * self.bw
             # dynamics with multipliers, at acceleration level
             res = eq.contact_implicit.map(P)(Q, QD, QDD, TAU, LAM)
-            self._eq(res[:n, :] / tau_scale)
+            self._eq(_over(res[:n, :], force_scale))
             # The pins at position level at every point after the phase's first (there they hold already: by
             # continuity, a touch-down constraint, or the swap); the multipliers are the forces that keep them.
             for _, seg, pt, ax in rows:
                 pos = self._point_rows(eq, Q, seg, pt, P)
                 if ax == "y":
-                    self._eq(pos[1, 1:])
+                    self._eq(pos[1, 1:] / length)
                 else:
-                    self._eq(pos[0, 1:] - pos[0, 0])
+                    self._eq((pos[0, 1:] - pos[0, 0]) / length)
             # Hermite-Simpson
             h = durations[k] / N
             ia, im, ib = list(range(0, P - 1, 2)), list(range(1, P, 2)), list(range(2, P, 2))
-            self._eq(Q[:, im] - (Q[:, ia] + Q[:, ib]) / 2 - h / 8 * (QD[:, ia] - QD[:, ib]))
-            self._eq((QD[:, im] - (QD[:, ia] + QD[:, ib]) / 2 - h / 8 * (QDD[:, ia] - QDD[:, ib])) / 5.0)
-            self._eq(Q[:, ib] - Q[:, ia] - h / 6 * (QD[:, ia] + 4 * QD[:, im] + QD[:, ib]))
-            self._eq((QD[:, ib] - QD[:, ia] - h / 6 * (QDD[:, ia] + 4 * QDD[:, im] + QDD[:, ib])) / 5.0)
+            self._eq(_over(Q[:, im] - (Q[:, ia] + Q[:, ib]) / 2 - h / 8 * (QD[:, ia] - QD[:, ib]), q_unit))
+            self._eq(_over(QD[:, im] - (QD[:, ia] + QD[:, ib]) / 2 - h / 8 * (QDD[:, ia] - QDD[:, ib]), qd_unit))
+            self._eq(_over(Q[:, ib] - Q[:, ia] - h / 6 * (QD[:, ia] + 4 * QD[:, im] + QD[:, ib]), q_unit))
+            self._eq(_over(QD[:, ib] - QD[:, ia] - h / 6 * (QDD[:, ia] + 4 * QDD[:, im] + QDD[:, ib]), qd_unit))
             # forces: unilateral (the multipliers' bounds), friction per foot
             fx = {f: 0 for f in self.feet}
             fy = {f: 0 for f in self.feet}
@@ -320,16 +349,16 @@ class _Stride:
             for f in self.feet:
                 for lm in ("heel", "mtp"):
                     if (f, lm) not in in_contact:
-                        self._ineq(_row(pts, eq, eq.point_names.index(f"{f}.{lm}")), 0.0, np.inf)
+                        self._ineq(_row(pts, eq, eq.point_names.index(f"{f}.{lm}")) / length, 0.0, np.inf)
             # contact heights and velocities where a contact starts
             if k == 0:
                 # The start's contacts are the end's (through the swap): constrained there, not twice.
                 first_q, first_qd, first_tau = Q[:, 0], QD[:, 0], TAU[:, 0]
-                self._eq(Q[0, 0])  # the start's root x: fixes the translation
+                self._eq(Q[0, 0] / length)  # the start's root x: fixes the translation
             else:
                 pq, pqd, ptau, peq = prev
-                self._eq(Q[:, 0] - pq)
-                self._eq((QD[:, 0] - pqd) / 5.0)
+                self._eq(_over(Q[:, 0] - pq, q_unit))
+                self._eq(_over(QD[:, 0] - pqd, qd_unit))
                 self._eq((TAU[:, 0] - ptau) / tau_scale)
                 t = model.transition_from(self.phases[k - 1])
                 if t.event == HEEL_STRIKE:
@@ -343,7 +372,7 @@ class _Stride:
                 j = [i for i, (_, sg, pt, ax) in enumerate(rows) if sg == c.segment and pt == c.point and ax == "y"]
                 self._eq(LAM[j[0], P - 1] / self.bw)
             # cost: Simpson quadrature of the tracking integrand over time / T
-            tpts = ca.vertcat(*[t0 + durations[k] * i / (P - 1) for i in range(P)]).T
+            tpts = ca.vertcat(*[t0 + durations[k] * i / (P - 1) for i in range(P)]).T * stretch
             refv = refun(tpts)  # (S + 4, P)
             seg = Q[2:, :] - refv[:len(names), :]  # segment angle errors, rad
             # Winter measured joint angles: track each joint's relative angle, and the HAT (whose vertical pose is the
@@ -374,8 +403,8 @@ class _Stride:
         self._landing(peq, pq, pqd, new_contact(model, last), axes=("x", "y"))
         swap = swap_function_p(peq, eq0)
         qs, qds = swap(pq, pqd, ca.DM(peq.params))
-        self._eq(qs[1:] - first_q[1:])
-        self._eq((qds - first_qd) / 5.0)
+        self._eq(_over(qs[1:] - first_q[1:], q_unit[1:]))
+        self._eq(_over(qds - first_qd, qd_unit))
         index, sign = moment_swap(model)
         self._eq((ca.vertcat(*[sign[i] * ptau[int(index[i])] for i in range(m)]) - first_tau) / tau_scale)
         self.durations = durations
@@ -427,9 +456,10 @@ class _Stride:
     def _landing(self, eq, q, qd, contact, *, axes):
         """The landmark on the ground (y = 0) at rest (velocity zero along ``axes``)."""
         pos, vel = self._point(eq, q, qd, contact.segment, contact.point)
-        self._eq(pos[1])
+        length, clock = self.units["length"], self.units["time"]
+        self._eq(pos[1] / length)
         for ax in axes:
-            self._eq(vel[0 if ax == "x" else 1])
+            self._eq(vel[0 if ax == "x" else 1] * clock / length)
 
     def _point_rows(self, eq, Q, segment, landmark, P):
         """World position (2, P), m, of a landmark at every point of ``Q`` (n, P)."""
@@ -446,6 +476,22 @@ class _Stride:
             p = eq.points_fn(qs)[:, eq.point_names.index(f"{segment}.{landmark}")]
             fns[key] = ca.Function("pt", [qs, qds], [p, ca.jtimes(p, qs, qds)])
         return fns[key](q, qd)
+
+
+def _scaled(e, unit):
+    """``e`` (k, P) with its row i multiplied by ``unit[i]``: a scaled variable in its physical unit."""
+    unit = np.asarray(unit, dtype=float)
+    if np.all(unit == unit[0]):  # one unit (every row of the paper's subject): the plain product
+        return e * float(unit[0])
+    return ca.mtimes(ca.DM(np.diag(unit)), e)
+
+
+def _over(e, unit):
+    """``e`` (k, P) with its row i divided by ``unit[i]``: a constraint row in the NLP's scaled units."""
+    unit = np.asarray(unit, dtype=float)
+    if np.all(unit == unit[0]):
+        return e / float(unit[0])
+    return ca.mtimes(ca.DM(np.diag(1.0 / unit)), e)
 
 
 def _row(pts, eq, j):
@@ -505,19 +551,19 @@ def stride_order(reference) -> str:
     (:func:`reference_events_pct`), else ``"flat_first"`` (also when either event is missing).
 
     The fixed order ``loading -> flat_double -> foot_flat`` cannot match a subject whose foot comes flat only
-    after the other toe-off. Measured (default mesh, 500 IPOPT iterations, right strides of the two lab trials):
+    after the other toe-off. Measured (default mesh and options, right strides of the two lab trials; every fit
+    converged):
 
     * s2mLab (foot flat 12.1 %, toe-off event 11.35 %, the other plate unloaded from 10 %): ``flat_first`` holds
-      ``flat_double`` at its minimum duration (1 % of the half stride) and stops at the iteration limit (worst
-      joint angle RMS 1.65 deg, total vertical GRF 3.0 % BW); ``toe_off_first`` stops there too (stance ankle
-      0.75 deg instead of 1.63, worst joint 1.41 deg, total vertical GRF 3.7 % BW);
+      ``flat_double`` at its minimum duration (1 % of the half stride; worst joint angle RMS 1.65 deg, the
+      stance hip, total vertical GRF 3.0 % BW); ``toe_off_first`` tracks the stance ankle to 0.75 deg instead of
+      1.64 (worst joint 1.36 deg, total vertical GRF 2.9 % BW);
     * Schreiber & Moissenet (its foot 3 deg from its standing neutral until ~18 %, so flat by the model's
-      definition at 22.6 %, toe-off 14.9 %): ``flat_first`` converges in 71 iterations with ``flat_double``
-      again at its minimum (worst joint 1.88 deg, the ankle); ``toe_off_first`` tracks closer (worst 0.73 deg,
-      total vertical GRF 2.9 % BW) but stops at the limit.
+      definition at 22.6 %, toe-off 14.9 %): ``flat_first`` again holds ``flat_double`` at its minimum (worst
+      joint 1.88 deg, the ankle); ``toe_off_first`` tracks closer (worst 0.73 deg, total vertical GRF 2.8 % BW).
 
-    So the subject's events do choose the sequence here, but the sequence alone does not make s2mLab's fit
-    converge, and :class:`StrideOptions` keeps ``flat_first`` as its default.
+    Before the tracked reference was smooth in time and the guess's rates the reference's, s2mLab's fit (either
+    order) and Schreiber & Moissenet's ``toe_off_first`` stopped at IPOPT's 500-iteration limit.
     """
     return _order_of(*reference_events_pct(reference))
 
@@ -565,9 +611,10 @@ def solve_stride(nlp: "_Stride", options: StrideOptions, x0=None, ipopt_options:
     model = nlp.model
     tracking = nlp.nlp["f"] is nlp.tracking_cost
     # The fit's shared IPOPT settings, AMD ordering in MUMPS among them (the Model 6 prediction's IPOPT time per
-    # iteration 298 -> 236 ms over its first 30 iterations), except for the tracking fit: with AMD its solve of
-    # Winter's stride took 120 iterations instead of 60 (same optimum, 4 digits of every RMS), so it keeps MUMPS's
-    # automatic choice.
+    # iteration 298 -> 236 ms over its first 30 iterations), except for the tracking fit, which keeps MUMPS's
+    # automatic choice: with AMD the eight fits of TRACKING_OBJECTIVE_SCALING took 13-87 iterations (median 25.5,
+    # Winter's 13) against 13-71 (26, Winter's 13), same optima; before the NLP's scaling by the subject, 120
+    # against 60 on Winter's stride.
     solver = ipopt_solver(nlp.nlp, tol=options.tol, max_iter=options.max_iter, name="stride", **{
         "ipopt.obj_scaling_factor": TRACKING_OBJECTIVE_SCALING if tracking else 1.0,
         **({"ipopt.mumps_pivot_order": TRACKING_PIVOT_ORDER} if tracking else {}), **(ipopt_options or {})})
