@@ -81,17 +81,15 @@ def test_s2mlabs_other_foot_leaves_before_its_stance_foot_is_flat(model6):
     assert stride_order(ref) == "toe_off_first"
 
 
-@pytest.mark.skipif(not __import__("os").environ.get("GAITLADDER_SLOW"),
-                    reason="GAITLADDER_SLOW=1: s2mLab's half-stride fit (500 IPOPT iterations, 2-4 min)")
-def test_s2mlabs_fit_in_its_own_order_tracks_its_ankle_closer(model6):
-    """With ``phase_order="events"`` the fit's other toe-off comes before its foot flat, as the subject's, and the
-    stance ankle tracks within 1 deg RMS (the fixed order: 1.63 deg). It does not converge in 500 iterations
-    (measured; see :func:`gaitladder.fitting.stride.stride_order`), so only the tracking is asserted."""
+def test_s2mlabs_fit_in_its_own_order_converges_and_tracks_its_ankle_closer(model6):
+    """With ``phase_order="events"`` the fit's other toe-off comes before its foot flat, as the subject's, it
+    converges, and the stance ankle tracks within 1 deg RMS (the fixed order: 1.64 deg)."""
     from gaitladder.fitting.stride import fit_stride, stride_tracking
     from tests.test_trial_helpers import S2MLAB, need
     need(S2MLAB)
     ref = s2mlab_reference(model6)
     fit = fit_stride(ref.model, ref, options=StrideOptions(phase_order="events"))
+    assert fit.success, (fit.message, fit.iterations)
     assert [p.name for p in fit.model.phases][1] == HEEL_SINGLE
     toe, flat, rise = fit.switch_times_s
     assert 0.0 < toe < flat < rise < ref.duration_s

@@ -93,3 +93,29 @@ def test_the_tracked_reference_is_smooth_in_time_and_defined_past_the_half_strid
     end = np.asarray(f(T)).ravel()
     np.testing.assert_allclose(np.asarray(f(T * (1 + 1e-12))).ravel(), end, atol=1e-9)
     assert np.max(np.abs(end)) > 0.1
+
+
+def _trial_reference(name):
+    from tests.test_trial_helpers import TRIALS, built, need
+    need(TRIALS / name)
+    trial = built(name)
+    trial = trial[0] if isinstance(trial, tuple) else trial
+    table = parse_gait_table(trial.to_csv_text().splitlines(), source=name, stride_time_s=trial.stride_time_s)
+    # The subject the trial states, as 'gaitladder fit --reference' builds it.
+    model = build_model(6, mass_kg=table.header.mass_kg, height_m=table.header.height_m)
+    return model_reference(model, table=table, timing="natural")
+
+
+@pytest.mark.parametrize("trial, order", [("s2mlab_normal01_out.c3d", "flat_first"),
+                                          ("schreiber_moissenet_2014001_C1_01.c3d", "toe_off_first")])
+def test_the_lab_trials_strides_converge_and_track_their_subjects(trial, order):
+    """The right strides that stopped at IPOPT's 500 iterations (s2mLab's in either order, Schreiber &
+    Moissenet's in its own) converge and track the subject's own data as closely as Winter's fit tracks his
+    (s2mLab ``toe_off_first``: tests/test_model6_order.py)."""
+    ref = _trial_reference(trial)
+    fit = fit_stride(ref.model, ref, options=StrideOptions(phase_order=order))
+    assert fit.success, (fit.message, fit.iterations)
+    tracking = stride_tracking(fit, ref)
+    assert max(tracking["joint_angle_rms_deg"].values()) <= 2.0, tracking["joint_angle_rms_deg"]
+    assert tracking["grf_y_rms_bw_pct"]["total"] <= 5.0
+    assert max(tracking["grf_y_rms_bw_pct"][f] for f in fit.foot_grf_n) <= 5.0

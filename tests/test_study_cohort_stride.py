@@ -1,10 +1,10 @@
 """Model 6 as a cohort task: two Winter subjects on a 2-worker LocalCluster, their stride fits, tables and findings.
 
 Winter's table for the paper's subject (80 kg, 1.8 m) and a lighter one (70 kg, same height and stride time),
-Model 6 only: the two half-stride fits run side by side (about 40-60 s on 2 idle cores). A subject scaled in height
-too (63 kg, 1.63 m, stride time by sqrt(height)) stopped at IPOPT's 500 iterations: see the notes of
-:func:`gaitladder.fitting.stride.stride_order`. ``GAITLADDER_SLOW=1`` adds the real trials' strides with both feet on plates (s2mLab right,
-Schreiber & Moissenet right) and the left strides, whose other foot is on no plate (one-line failures).
+Model 6 only: the two half-stride fits run side by side. A subject scaled in height too (63 kg, 1.63 m, stride time
+by sqrt(height)): tests/test_model6_subjects.py. ``GAITLADDER_SLOW=1`` adds the real trials' strides with both feet on
+plates (s2mLab right, Schreiber & Moissenet right), which converge, and s2mLab's left stride, whose other foot is on
+no plate (a one-line failure).
 """
 from __future__ import annotations
 
@@ -109,8 +109,6 @@ SLOW = pytest.mark.skipif(not os.environ.get("GAITLADDER_SLOW"), reason="GAITLAD
 
 
 @SLOW
-@pytest.mark.xfail(strict=True, reason="s2mLab's right half-stride fit stops at IPOPT's 500-iteration limit in"
-                   " either phase order (measured; see gaitladder.fitting.stride.stride_order)")
 def test_the_real_trials_strides_in_a_model6_cohort(tmp_path):
     from tests.test_cohort_real_trials import S2MLAB_MASS_KG
     from tests.test_trial_helpers import S2MLAB, S2MLAB_HEIGHT_M, SCHREIBER, need
