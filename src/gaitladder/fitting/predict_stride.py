@@ -70,6 +70,9 @@ class _PredictStride(_Stride):
     # Measured: with the contact forces as multiplier bounds, the default-mesh Model 6 prediction ran over 11 min
     # (not finished) against 116 s with constraint rows, at the same objective and starts.
     contact_forces_as_bounds = False
+    # Measured: from the reference's own rates (the tracking fit's start) the coarse swing-ankle ablation, started
+    # at the full prediction from Winter's kinematics, stopped at 500 + 500 iterations.
+    guess_rates_from_reference = False
 
     def __init__(self, model, reference, opts, *, speed_mps: float, smoothness_weight: float, welded=None,
                  moment_rate_s: float = MOMENT_RATE_TIME_S, force_rate_s: float = FORCE_RATE_TIME_S,

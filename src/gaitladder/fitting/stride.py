@@ -198,6 +198,12 @@ class _Stride:
     Winter's stride against 149 with them as constraint rows, same optimum); False: as constraint rows, the form
     the prediction's objective and continuation were tuned with."""
 
+    guess_rates_from_reference = True
+    """The guess's rates ``q'`` are the reference's. False: the scaled variable starts at the reference's rate in
+    rad/s (m/s), so ``q'`` at ``qd_unit`` times it (5 times at the paper's subject) -- the start the prediction's
+    continuation was tuned from. The tracking fit from it took 86 IPOPT iterations on Winter's stride, 13 from
+    the reference's rates; on the eight fits of :data:`TRACKING_OBJECTIVE_SCALING` 42-151 against 13-71."""
+
     def __init__(self, model, reference, opts: StrideOptions):
         self.model, self.ref, self.opts = model, reference, opts
         self.phases = tuple(p.name for p in model.phases)
@@ -297,7 +303,8 @@ class _Stride:
             if k == 0:
                 gq[:, 0], gqd[:, 0] = q_start, qd_start
             Q = _scaled(self._var((n, P), -np.inf, np.inf, gq / q_unit[:, None]), q_unit)
-            QD = _scaled(self._var((n, P), -np.inf, np.inf, gqd / qd_unit[:, None]), qd_unit)
+            QD = _scaled(self._var((n, P), -np.inf, np.inf,
+                                   gqd / qd_unit[:, None] if self.guess_rates_from_reference else gqd), qd_unit)
             QDD = _scaled(self._var((n, P), -np.inf, np.inf, gqdd / qdd_unit[:, None]), qdd_unit)
             TAU = self._var((m, P), -6.0, 6.0, self.ref.at(tg)[2].T / tau_scale) * tau_scale
             rows = contact_rows(model, name)
