@@ -194,9 +194,10 @@ class _Stride:
     """The NLP of a half stride (one subject: the equations with its numbers bound)."""
 
     contact_forces_as_bounds = True
-    """Unilateral contact and lift-off as bounds on the multipliers (the tracking fit: 60 IPOPT iterations on
-    Winter's stride against 149 with them as constraint rows, same optimum); False: as constraint rows, the form
-    the prediction's objective and continuation were tuned with."""
+    """Unilateral contact and lift-off as bounds on the multipliers (the tracking fit: 13 IPOPT iterations on
+    Winter's stride against 20 with them as constraint rows, same optimum; 60 against 149 before the smooth
+    reference and the reference's rates); False: as constraint rows, the form the prediction's objective and
+    continuation were tuned with."""
 
     guess_rates_from_reference = True
     """The guess's rates ``q'`` are the reference's. False: the scaled variable starts at the reference's rate in
@@ -248,9 +249,9 @@ class _Stride:
             grid = np.linspace(-0.02 * self.T, 1.02 * self.T, 105)
             vals = np.column_stack([CubicSpline(t, ref.angles_rad, axis=0)(grid), CubicSpline(t, feet, axis=0)(grid)])
             # A cubic spline through them, not linear: the cost is then smooth in the switch times. Linear, its
-            # slope jumped at each of the 101 points; a switch that came to rest on one (s2mLab; Winter's table
-            # scaled to 63 kg, 1.63 m: foot flat 0.001 % of the half stride from a point) left IPOPT cycling there
-            # with the dual infeasibility stuck at 8e-4 for 440 iterations (its gradient in the two durations).
+            # slope jumped at each of the 101 points; a switch that came to rest on one (Winter's table scaled to
+            # 63 kg, 1.63 m: foot flat 0.001 % of the half stride from a point) left IPOPT cycling there with the
+            # dual infeasibility stuck at 8e-4 for 440 iterations (its gradient in the two durations before it).
             return ca.interpolant("stride_reference", "bspline", [grid], vals.ravel(order="C").tolist())
         return ca.interpolant("stride_reference", "linear", [grid], vals.ravel(order="C").tolist())
 
