@@ -56,7 +56,7 @@ from gaitladder.dynamics.swap import moment_swap, swap_function_p
 from gaitladder.fitting.ipopt import ipopt_solver
 from gaitladder.frozen import FrozenMap
 from gaitladder.model.description import swapped_name
-from gaitladder.model.events import HEEL_STRIKE, TOE_OFF, _lost_contacts, lost_contact, new_contact
+from gaitladder.model.events import HEEL_STRIKE, TOE_OFF, lost_contact, lost_contacts, new_contact
 from gaitladder.simulation.state import consistent_state
 
 FRICTION_COEFFICIENT = 0.8
@@ -387,7 +387,7 @@ class _Stride:
             # and leaving out the first phase's too, >5 min: measured once each, not kept.)
             t_in = model.transition_from(self.phases[k - 1])
             left = ({(swapped_name(model, c.segment) if t_in.swap else c.segment, c.point)
-                     for c in _lost_contacts(model, t_in)} if self.degenerate_rows_removed else set())
+                     for c in lost_contacts(model, t_in)} if self.degenerate_rows_removed else set())
             for f in self.feet:
                 for lm in ("heel", "mtp"):
                     if (f, lm) not in in_contact:

@@ -83,7 +83,9 @@ def _new_contacts(model, transition):
     return [c for c in contacts_after(model, transition) if c not in before]
 
 
-def _lost_contacts(model, transition):
+def lost_contacts(model, transition) -> list:
+    """The contacts of ``transition.from_phase`` that the phase after it does not have (named as before it; none,
+    one for a toe-off, or any number for a swap's relabelling)."""
     after = set(contacts_after(model, transition))
     return [c for c in model.phase(transition.from_phase).contacts if c not in after]
 
@@ -96,7 +98,7 @@ def _needs_one_new_contact(model, transition):
 
 
 def _needs_one_lost_contact(model, transition):
-    if len(_lost_contacts(model, transition)) != 1:
+    if len(lost_contacts(model, transition)) != 1:
         return (f"phase {transition.from_phase!r} must have exactly one contact that phase "
                 f"{transition.to_phase!r} drops (the landmark that leaves the ground)")
     return None
@@ -109,7 +111,7 @@ def new_contact(model, transition):
 
 def lost_contact(model, transition):
     """The contact that ``transition`` drops (for ``toe_off``)."""
-    return _lost_contacts(model, transition)[0]
+    return lost_contacts(model, transition)[0]
 
 
 EVENTS: dict[str, EventSpec] = {
