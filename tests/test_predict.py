@@ -226,6 +226,7 @@ def test_model6_half_stride_prediction_holds_the_speed_with_the_feet_on_the_grou
     assert saved["com_speed_mps"] == pytest.approx(1.2) and set(saved["vs_winter"]["joint_angle_rms_deg"]) == set(
         m6.moment_joints)
     assert (out / "trajectory.csv").is_file() and (out / "stride_fit.json").is_file()
+    assert saved["start"] == "winter" and pred.start is None  # the fixture starts from Winter's kinematics
 
 
 def test_joint_ranges_of_a_locked_knee_model_read_the_carrying_segments():
@@ -380,6 +381,7 @@ def test_model6_swing_ankle_ablation_converges_from_the_full_prediction_with_the
     ab = ablate(m6, "swing_ankle")
     pred = predict_stride(ab.model, ref, speed_mps=1.2, options=opts, phase_welds=ab.phase_welds, x0=full.fit.x)
     assert pred.fit.success and pred.fit.message in ACCEPTED_STATUSES
+    assert pred.started_from == "given" and full.started_from == "winter"
     assert pred.com_speed_mps == pytest.approx(1.2, rel=1e-9)
     names = m6.segment_names
     ankle = np.degrees(pred.fit.angles_rad[:, names.index("swing_foot")] - pred.fit.angles_rad[:, names.index("swing_shank")])

@@ -237,7 +237,10 @@ class StridePrediction:
     fit : StrideFit
         The solution (the stride fit's form; nothing tracked).
     start : StrideFit or None
-        The tracking fit it started from (None: started from the reference itself).
+        The tracking fit it started from (None: from the reference itself or a given solution).
+    started_from : {"fit", "winter", "given"}
+        What the first stage started from: the tracking fit, the reference's own kinematics, or a given
+        solution vector (``predict_stride(x0=...)``, e.g. the full prediction for an ablation).
     speed_mps : float
         Asked mean speed, m/s.
     step_m : float
@@ -252,6 +255,7 @@ class StridePrediction:
 
     fit: StrideFit
     start: StrideFit | None
+    started_from: str
     speed_mps: float
     step_m: float
     half_stride_s: float
@@ -299,8 +303,8 @@ def predict_stride(model, reference, *, speed_mps: float, smoothness_weight: flo
     t0 = time.perf_counter()
     tracked = None
     if start == "fit" and x0 is None:
-        # The tracking fit on its own mesh (DEFAULT_INTERVALS: 60 IPOPT iterations on Winter's stride; 119 on the
-        # prediction's finer loading mesh), carried onto the prediction's mesh.
+        # The tracking fit on its own mesh (DEFAULT_INTERVALS: 13 IPOPT iterations on Winter's stride; on the
+        # prediction's finer loading mesh it took about twice the iterations), carried onto the prediction's mesh.
         tracked = fit_stride(model, reference, options=replace(opts, intervals=FrozenMap(
             {k: DEFAULT_INTERVALS.get(k, v) for k, v in opts.intervals.items()})))
     common = dict(speed_mps=speed_mps, smoothness_weight=smoothness_weight, welded=welded,
@@ -319,7 +323,9 @@ def predict_stride(model, reference, *, speed_mps: float, smoothness_weight: flo
     last = nlp.blocks[-1]
     step_fn = ca.Function("step", [nlp.nlp["x"]], [swap_function_p(nlp.eqs[-1], nlp.eqs[0])(
         last[1][:, -1], last[2][:, -1], ca.DM(nlp.eqs[-1].params))[0][0]])
-    return StridePrediction(fit=sol, start=tracked, speed_mps=float(speed_mps), step_m=float(step_fn(sol.x)),
+    return StridePrediction(fit=sol, start=tracked,
+                            started_from="given" if x0 is not None else "fit" if tracked is not None else "winter",
+                            speed_mps=float(speed_mps), step_m=float(step_fn(sol.x)),
                             half_stride_s=float(reference.duration_s), effort=effort, smoothness=smooth,
                             moment_rate=mrate, force_rate=frate, objective=effort + smooth + mrate + frate,
                             wall_time_s=time.perf_counter() - t0,

@@ -206,7 +206,7 @@ def predict_stride_summary(pred, *, reference, original_reference, ablation=None
         "double_support_s": pred.double_support_s,
         "double_support_stride_pct": 100.0 * pred.double_support_s / (2.0 * pred.half_stride_s),
         "stage_iterations": list(pred.stage_iterations),
-        "start": "fit" if pred.start is not None else "winter",
+        "start": pred.started_from,
         "start_fit": None if pred.start is None else {"success": pred.start.success,
                                                       "message": pred.start.message},
         "solver_status": fit.message, "success": fit.success, "iterations": fit.iterations,
