@@ -54,6 +54,7 @@ from gaitladder.fitting.predict import joint_ranges
 from gaitladder.fitting.stride import (DEFAULT_INTERVALS, StrideFit, StrideOptions, _Stride, fit_stride,
                                       interpolated_guess, solve_stride)
 from gaitladder.frozen import FrozenMap
+from gaitladder.model.description import swapped_name
 from gaitladder.model.events import contacts_after
 
 MOMENT_RATE_TIME_S = 0.01
@@ -103,7 +104,7 @@ class _PredictStride(_Stride):
         ys = {f: [j for j, r in enumerate(rows) if r[1] == f and r[3] == "y"] for f in self.feet}
         if self.continuity and k == 0:
             before = {seg for _, seg, _, _ in contact_rows(self.model, self.phases[-1])}
-            same = dict(zip(self.feet, self.feet[::-1]))
+            same = self._across_swap()
             out |= {(ys[f][0], 0) for f in self.feet if len(ys[f]) == 1 and same[f] not in before}
         if self.release_at_swap and k == len(self.phases) - 1:
             after = set(contacts_after(self.model, self.model.transition_from(phase)))
@@ -111,13 +112,17 @@ class _PredictStride(_Stride):
                     if ax == "y" and not any(c.segment == seg and c.point == pt for c in after)}
         return out
 
+    def _across_swap(self) -> dict:
+        """Each foot -> the foot that takes its role after the swap (:func:`gaitladder.model.description.swapped_name`)."""
+        return {f: swapped_name(self.model, f) for f in self.feet}
+
     def _continuous_feet(self, k, phase) -> set:
         """The feet on the ground on both sides of the switch into phase ``k`` (:meth:`_continuity`: both axes)."""
         if not self.continuity:
             return set()
         here = {seg for _, seg, _, _ in contact_rows(self.model, phase)}
         before = {seg for _, seg, _, _ in contact_rows(self.model, self.phases[k - 1])}
-        same = dict(zip(self.feet, self.feet[::-1])) if k == 0 else {f: f for f in self.feet}
+        same = self._across_swap() if k == 0 else {f: f for f in self.feet}
         return {f for f in here if same[f] in before}
 
     def _build(self):
@@ -183,7 +188,7 @@ class _PredictStride(_Stride):
                     lb.append(np.zeros(rel.numel()))
                     ub.append(np.zeros(rel.numel()))
         if self.continuity:
-            self._continuity(g, lb, ub, prev, first, dict(zip(self.feet, self.feet[::-1])))
+            self._continuity(g, lb, ub, prev, first, self._across_swap())
         if self.release_at_swap:
             # contacts the swing heel strike releases (an ablated model without heel rise: the stance heel)
             # are unloaded by then, so no force jumps off the foot at the swap

@@ -57,6 +57,7 @@ from gaitladder.fitting.ipopt import ipopt_solver
 from gaitladder.frozen import FrozenMap
 from gaitladder.model.description import swapped_name
 from gaitladder.model.events import HEEL_STRIKE, TOE_OFF, lost_contact, lost_contacts, new_contact
+from gaitladder.reference.gait_table import WINTER_STRIDE_TIME_S
 from gaitladder.simulation.state import consistent_state
 
 FRICTION_COEFFICIENT = 0.8
@@ -76,8 +77,8 @@ TRACKING_PIVOT_ORDER = 7
 """MUMPS's ordering of the tracking fit: 7, MUMPS's automatic choice (see :func:`solve_stride`)."""
 SCALE_HEIGHT_M = 1.8
 """Body height (m) at which the NLP's length scale is 1 m: the paper's subject."""
-SCALE_HALF_STRIDE_S = 0.5 * 1.1396
-"""Half-stride time (s) at which the NLP's time scale is 1 s: Winter's natural cadence (stride 1.1396 s)."""
+SCALE_HALF_STRIDE_S = 0.5 * WINTER_STRIDE_TIME_S
+"""Half-stride time (s) at which the NLP's time scale is 1 s: Winter's natural cadence."""
 DEFAULT_SWITCH_PCT = (8.0, 12.0, 34.0)
 """Initial guess of the switch times, % of the stride: foot flat, contralateral toe-off, heel rise."""
 PHASE_ORDERS = ("flat_first", "events", "toe_off_first")
@@ -284,6 +285,8 @@ class _Stride:
         length, clock = float(model.height_m) / SCALE_HEIGHT_M, self.T / SCALE_HALF_STRIDE_S
         q_unit = np.array([length, length] + [1.0] * (n - 2))  # root m, segment angles rad
         qd_unit, qdd_unit = 5.0 * q_unit / clock, 50.0 * q_unit / clock ** 2
+        # q, qd, qdd: the unit of each coordinate's scaled variable (m or rad, per s, per s^2); length and time:
+        # the subject's scale factors (dimensionless: its height / SCALE_HEIGHT_M, half stride / SCALE_HALF_STRIDE_S).
         self.units = {"q": q_unit, "qd": qd_unit, "qdd": qdd_unit, "length": length, "time": clock}
         force_scale = np.array([tau_scale / length] * 2 + [tau_scale] * (n - 2))  # root rows N, angle rows N*m
         refun = self._reference_functions()
@@ -377,7 +380,7 @@ class _Stride:
             # landmarks not in contact stay above the ground
             pts = eq.points_fn.map(P)(Q)
             in_contact = {(c.segment, c.point) for c in model.phase(name).contacts}
-            t_end = model.transition_from(name)
+            t_end = model.transition_from(name)  # out of this phase
             lands = (new_contact(model, t_end) if self.degenerate_rows_removed and t_end.event == HEEL_STRIKE
                      else None)
             # A phase's first point is the previous phase's last (through the swap for the first phase, the legs
@@ -385,7 +388,7 @@ class _Stride:
             # (Every landmark's first-point row repeats the previous last point's row, pin or landing equality, but
             # leaving them all out made the 1.2 m/s prediction take 175 s instead of ~50 -- IPOPT's path changed --
             # and leaving out the first phase's too, >5 min: measured once each, not kept.)
-            t_in = model.transition_from(self.phases[k - 1])
+            t_in = model.transition_from(self.phases[k - 1])  # into this phase (through the swap for k = 0)
             left = ({(swapped_name(model, c.segment) if t_in.swap else c.segment, c.point)
                      for c in lost_contacts(model, t_in)} if self.degenerate_rows_removed else set())
             for f in self.feet:
@@ -407,15 +410,13 @@ class _Stride:
                 self._eq(_over(Q[:, 0] - pq, q_unit))
                 self._eq(_over(QD[:, 0] - pqd, qd_unit))
                 self._eq((TAU[:, 0] - ptau) / tau_scale)
-                t = model.transition_from(self.phases[k - 1])
-                if t.event == HEEL_STRIKE:
-                    c = new_contact(model, t)
+                if t_in.event == HEEL_STRIKE:
+                    c = new_contact(model, t_in)
                     self._landing(eq, Q[:, 0], QD[:, 0], c, axes=("y",) if self._second_on_segment(name, c) else
                                   ("x", "y"))
             # lift-off at the end of the phase: the released multipliers' bounds (_multiplier_bounds), or a row
-            t = model.transition_from(name)
-            if not self.contact_forces_as_bounds and t.event == TOE_OFF and not t.swap:
-                c = lost_contact(model, t)
+            if not self.contact_forces_as_bounds and t_end.event == TOE_OFF and not t_end.swap:
+                c = lost_contact(model, t_end)
                 j = [i for i, (_, sg, pt, ax) in enumerate(rows) if sg == c.segment and pt == c.point and ax == "y"]
                 self._eq(LAM[j[0], P - 1] / self.bw)
             # cost: Simpson quadrature of the tracking integrand over time / T
@@ -561,9 +562,9 @@ def _scaled(e, unit):
 def _over(e, unit):
     """``e`` (k, P) with its row i divided by ``unit[i]``: a constraint row in the NLP's scaled units."""
     unit = np.asarray(unit, dtype=float)
-    if np.all(unit == unit[0]):
+    if np.all(unit == unit[0]):  # a division, as the paper subject's rows always were (not a product by 1/unit)
         return e / float(unit[0])
-    return ca.mtimes(ca.DM(np.diag(1.0 / unit)), e)
+    return _scaled(e, 1.0 / unit)
 
 
 def _row(pts, eq, j):

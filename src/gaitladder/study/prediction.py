@@ -101,7 +101,7 @@ def run_prediction(model: ModelDescription, *, options: PredictOptions, stride_t
         phases = [p.name for p in target.phases]
         sopts = StrideOptions(max_iter=options.max_iter, switch_guess_pct=DEFAULT_SWITCH_PCT[:len(phases) - 1],
                               intervals=FrozenMap({k: v for k, v in PREDICTION_INTERVALS.items() if k in phases}))
-        if ab is not None and ab.phase_welds and start_from is None:
+        if mechanism and starts_from_full(model, mechanism) and start_from is None:
             # From Winter's kinematics this ablation stopped at the 3000-iteration limit: start from the full model
             say(f"{target.name}: predicting the full model first, to start from")
             start_from = run_prediction(model, options=options, stride_time_s=stride_time_s, progress=progress)
