@@ -10,7 +10,8 @@ from scipy.interpolate import CubicSpline
 
 from gaitladder.dynamics.lagrange import derive
 from gaitladder.dynamics.swap import swap_moments, swap_state
-from gaitladder.fitting.stride import FRICTION_COEFFICIENT, StrideOptions, fit_stride
+from gaitladder.conventions import FRICTION_COEFFICIENT
+from gaitladder.fitting.stride import StrideOptions, fit_stride
 from gaitladder.model import build_model
 from gaitladder.reference.gait_table import model_reference
 

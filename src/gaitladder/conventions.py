@@ -51,6 +51,10 @@ GRAVITY_MPS2 = 9.81
 
 DEG_PER_RAD = 180.0 / math.pi
 
+FRICTION_COEFFICIENT = 0.8
+"""Coulomb bound |F_x| <= mu F_y of the ground reaction force at every contact (dimensionless): a shoe on a lab
+floor (0.6-1.0). Every fit holds it, and a fit's checks test it."""
+
 #: Segment names used by every model and output.
 SEGMENT_NAMES = (
     "stance_leg", "stance_foot", "stance_shank", "stance_thigh", "hat",

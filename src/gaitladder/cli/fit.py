@@ -117,7 +117,7 @@ def run_fit(args, ui: Ui) -> int:
         return EXIT_OK
     where = (f"kept {out} (it holds a good result) and wrote this one beside it, to {written}"
              if written != out else f"wrote it to {written}")
-    ui.warn(f"the fit did not converge ({result.status}); {where}")
+    ui.warn(f"the fit is not a success ({result.message}); {where}")
     return EXIT_NOT_CONVERGED
 
 

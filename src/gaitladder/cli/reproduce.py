@@ -49,5 +49,5 @@ def run_reproduce(args, ui: Ui) -> int:
         failed = ", ".join(f"model {n}" for n, s in stride.items() if not s["success"]) or "model 1 (unregularised)"
     where = (f"kept {out} (it holds a good result) and wrote this run beside it, to {result.out_dir}"
              if result.out_dir != out else f"wrote it to {out}")
-    ui.warn(f"not every fit converged ({failed}); {where}")
+    ui.warn(f"not every fit is a success ({failed}: see fit.json's checks); {where}")
     return EXIT_NOT_CONVERGED

@@ -35,8 +35,9 @@ from gaitladder.dynamics.actuation import (cubic_bspline, bspline_design, coeffi
 from gaitladder.fitting.cost import (REFERENCE_NODES, cost_weights, full_selection, point_cost_function,
                                      reference_matrix, stance_foot)
 from gaitladder.fitting.guess import Guess
-from gaitladder.fitting.transcription import (COP_REACHES_MTP, EVENTS, CompiledNLP, compiled, contact_parameters, initial_from,
-                                              mapped, model_key, phase_plan, shared, structural_options)
+from gaitladder.fitting.transcription import (CONTACT_PARAMETERS, COP_REACHES_MTP, EVENTS, CompiledNLP, compiled,
+                                              contact_parameters, ground_rows, initial_from, mapped, model_key,
+                                              phase_plan, shared, structural_options)
 
 SWITCH_SPAN = 2
 """Mesh intervals a free switch time may move in before the mesh is re-split around it."""
@@ -113,7 +114,7 @@ class HermiteSimpson:
         S, m = self.S, self.m
         self.P_ref = ca.MX.sym("ref", REFERENCE_NODES, 2 * S + m)
         self.P_w = ca.MX.sym("w", 2 * S + 4)
-        self.P_c = ca.MX.sym("c", 2)
+        self.P_c = ca.MX.sym("c", CONTACT_PARAMETERS)
         self.P_dyn = [ca.MX.sym(f"p{k}", spec.dyn.params.size) for k, spec in enumerate(self.plan)]
         self.p = ca.vertcat(ca.vec(self.P_ref), self.P_w, self.P_c, *self.P_dyn)
         self.tau_scale = self.P_w[2 * S]
@@ -217,6 +218,7 @@ class HermiteSimpson:
                 gap = mapped(key, event, [Q, QD, QDD, pd, self.P_c], P)[0]
                 self._ineq(gap[:, :P - 1], -np.inf, 0.0)
                 self._eq(gap[:, P - 1])
+            self._ground(spec, Q, QD, QDD, pd, P)
             sel, off = full_selection(self.model, eq)
             qf = ca.mtimes(ca.DM(sel), Q) + ca.repmat(ca.DM(off), 1, P)
             ref = self._columns(times, self.P_ref, self._ref_row,
@@ -230,6 +232,12 @@ class HermiteSimpson:
         if self.objective is not None:
             self.objective.extend(self)
         self._finish_vector()
+
+    def _ground(self, spec, Q, QD, QDD, pd, P):
+        """The ground's rows at every point of a phase: unilateral, friction, COP under the held-flat foot."""
+        key = ("ground", spec.dyn.key, spec.end_event, spec.cop_behind_mtp, self.model.foot_contact)
+        ground = shared(key, lambda: ground_rows(self.model, spec))
+        self._ineq(mapped(key, ground, [Q, QD, QDD, pd, self.P_c], P)[0], 0.0, np.inf)
 
     def _row(self, times, diff=False):
         """(1, P) times (s), or with ``diff`` the (1, P-1) interval lengths: numbers plus the few symbolic entries."""
@@ -493,7 +501,7 @@ class BracketFreeHermiteSimpson(HermiteSimpson):
         # The reference as the B-spline coefficients of its not-a-knot interpolant (computed once per subject).
         self.P_ref = ca.MX.sym("refc", REFERENCE_NODES + 2, 2 * S + m)
         self.P_w = ca.MX.sym("w", 2 * S + 4)
-        self.P_c = ca.MX.sym("c", 2)
+        self.P_c = ca.MX.sym("c", CONTACT_PARAMETERS)
         self.P_dyn = [ca.MX.sym(f"p{k}", spec.dyn.params.size) for k, spec in enumerate(self.plan)]
         # The bracket: point-time coefficients c_p, interval-length coefficients d_i and s_0 (s).
         self.P_tc, self.P_ld, self.P_s0 = ca.MX.sym("tc", 1, P), ca.MX.sym("ld", 1, N), ca.MX.sym("s0")
@@ -557,6 +565,15 @@ class BracketFreeHermiteSimpson(HermiteSimpson):
         # fixed-bracket solve took 10-28 iterations so, 16-68 by body weight, 18-48 per bracket (Winter's
         # Models 4 and 5, 60 intervals).
         self._ineq(res[fi, :] / self.tau_scale, -np.inf, 0.0)
+        # The ground's rows from the heel-rise outputs (the whole body's momentum: valid with the foot held flat
+        # too). While the foot is flat its row is the ground's moment about the MTP, F_y (x_cop - x_mtp), so
+        # F_y (x_cop - x_heel) >= 0 keeps the COP in front of the heel (rows free from the switch on: BracketView).
+        key = ("ground", spec.dyn.key, None, True, None)
+        ground = shared(key, lambda: ground_rows(self.model, spec))
+        rows = mapped(key, ground, [Q, QD, QDD, pd, self.P_c], P)[0]
+        self._ineq(rows, 0.0, np.inf)
+        self._heel_rows = self._count()
+        self._ineq(res[fi, :] / self.P_c[1] + (self.P_c[0] - self.P_c[2]) * rows[0, :], 0.0, np.inf)
         self._defect_rows = self._count()
         self._defects_lengths(n, lengths, Q, QD, QDD)
         sel, off = full_selection(self.model, eq)
@@ -609,6 +626,7 @@ class BracketView:
         ubx[off["q"] + fi + n * np.arange(self.last_flat + 1, P)] = 0.0  # heel above the ground
         lbg, ubg = base.lbg.copy(), base.ubg.copy()
         lbg[base._foot_rows + np.arange(self.last_flat, P)] = 0.0  # heel-rise dynamics from the switch on
+        lbg[base._heel_rows + np.arange(self.last_flat + 1, P)] = -np.inf  # no heel on the ground after it
         # The foot rows of the defects inside the flat stretch hold only fixed numbers: free rows, so that
         # IPOPT sees no empty Jacobian rows. Rows: 4 blocks of (n, N), column-major.
         rows = (base._defect_rows + np.arange(4)[:, None] * n * N + fi + n * np.arange(J + 1)[None, :]).ravel()

@@ -110,7 +110,7 @@ def solve(model, reference, opts: FitOptions, plan: tuple, say, *, warm: Solutio
     iterations = 0
     if len(plan) > 1:
         # The first phase alone (e.g. the heel held down) gives the first guess and switch time.
-        first = method(model, reference, opts, phase_plan(model, (plan[0].name,)))
+        first = method(model, reference, opts, phase_plan(model, (plan[0].name,), guess_stage=True))
         tr, out = first.solve(base, tol=max(opts.tol, LOOSE_TOL))
         iterations += first.iterations
         ts = first.first_switch_time(tr, out.x, plan[0])

@@ -441,7 +441,7 @@ def predict(model: ModelDescription, reference: ModelReference, *, options: Pred
         sol = Solution(initial=initial, nodes_nm=nodes, t_s=t_s, angles_rad=angles,
                        switch_times_s=tr.switch_times(out.x), cost=out.cost, status=out.status, success=out.success,
                        iterations=method.iterations, start_costs=())
-        result = finish(model, reference, opts, sol, 0.0, None)
+        result = finish(model, reference, opts, sol, 0.0, None, tracked=False)
         say(f"{model.name}: objective {out.cost:.5g} ({out.status}), {opts.n_intervals} intervals, re-simulation "
             f"deviation {result.resim_max_deviation_deg:.3g} deg")
         limit = min(options.max_intervals, MAX_INTERVALS)

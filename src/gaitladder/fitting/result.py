@@ -4,15 +4,15 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
-from gaitladder.conventions import DEG_PER_RAD
 from gaitladder.dynamics.actuation import MomentSchedule, node_times
+from gaitladder.fitting.checks import failure_message, fit_checks
 from gaitladder.fitting.cost import tracking_metrics
 from gaitladder.fitting.options import RESIM_TOLERANCE_DEG, FitOptions
 from gaitladder.model.description import ModelDescription
 from gaitladder.reference.gait_table import ModelReference
-from gaitladder.simulation.simulator import InitialState, SimulationResult, simulate
+from gaitladder.fitting.resimulation import resimulate
+from gaitladder.simulation.simulator import InitialState, SimulationResult
 from gaitladder.simulation.warnings import SimWarning
 
 
@@ -51,14 +51,17 @@ class FitResult:
     status : str
         IPOPT's return status string of the final solve (as in ``fit.json``'s ``solver_status``).
     success : bool
-        Whether the final solve converged (the same rule for every method) and its re-simulation ran to the end.
+        Whether every check of a success passed (``checks``): the final solve converged (the same rule for every
+        method), the re-simulation reproduces the fit within ``RESIM_TOLERANCE_DEG``, the vertical GRF is
+        unilateral, the friction bounded, the COP inside the held-flat foot, the heel above the ground and the
+        tracking within ``TRACKING_BOUND_DEG`` (:mod:`gaitladder.fitting.checks`).
     message : str
         One line saying what happened (converged, or why not).
     iterations : int
         IPOPT iterations summed over all solves (the foot-flat stage included).
     wall_time_s : float
     resim_max_deviation_deg : float
-        Largest angle difference between the optimiser's trajectory and the re-simulation.
+        Largest angle difference (deg) between the optimiser's trajectory and the re-simulation.
     switch_time_s : float or None
         The optimiser's first switch (heel-rise) time, s.
     heel_rise_time_s : float or None
@@ -74,6 +77,16 @@ class FitResult:
     warning_details : tuple
         The same warnings as structured objects (``SimWarning``: code, time, text, value);
         ``str()`` of each is the entry of ``warnings``.
+    checks : tuple of FitCheck
+        Every check of a success, passed or not (:func:`gaitladder.fitting.checks.fit_checks`).
+    resimulation : str
+        How the fit was re-simulated (single or multiple shooting, and why), one line.
+    resim_segment_starts_s : tuple of float
+        Start of each re-simulation segment, s (``(0.0,)``: single shooting).
+    growth_rate_per_s : float
+        The open-loop growth rate of the dynamics along the fit, 1/s (NaN when single shooting sufficed).
+    single_shooting_deviation_deg : float
+        The single-shooting re-simulation's deviation, deg (equal to ``resim_max_deviation_deg`` when used).
     """
 
     model: ModelDescription
@@ -102,6 +115,16 @@ class FitResult:
     message: str = ""
     switch_times_s: tuple = field(default_factory=tuple)
     warning_details: tuple = field(default_factory=tuple)
+    checks: tuple = field(default_factory=tuple)
+    resimulation: str = ""
+    resim_segment_starts_s: tuple = (0.0,)
+    growth_rate_per_s: float = float("nan")
+    single_shooting_deviation_deg: float = float("nan")
+
+    @property
+    def failed_checks(self) -> tuple:
+        """The names of the checks that failed."""
+        return tuple(c.name for c in self.checks if not c.passed)
 
 
 @dataclass(frozen=True)
@@ -126,47 +149,44 @@ class Solution:
     guess: object = None
 
 
-LONG_WINDOW_S = 0.5
-"""Single support longer than this (s) is said to be the likely cause of a re-simulation that deviates: the
-fits of a 0.355 s window re-simulate within 0.01 deg, of a 0.90 s one (slow walking) not within 0.1 deg."""
+def finish(model, reference, opts, sol: Solution, wall_s: float, phase_held: str | None, *,
+           tracked: bool = True) -> FitResult:
+    """Re-simulate ``sol`` with the plain simulator, measure it and run every check of a success.
 
-
-def finish(model, reference, opts, sol: Solution, wall_s: float, phase_held: str | None) -> FitResult:
-    """Re-simulate ``sol`` with the plain simulator and measure it; the deviation check adds a warning."""
+    The re-simulation is single shooting, else multiple shooting from the fit's own states
+    (:func:`gaitladder.fitting.resimulation.resimulate`); the metrics are computed on it. ``tracked``: False for a
+    prediction (nothing tracked: no tracking bound). A fit is a success only when every check of
+    :func:`gaitladder.fitting.checks.fit_checks` passes.
+    """
     moments = MomentSchedule(joints=model.moment_joints, times_s=node_times(reference.duration_s, opts.n_nodes),
                              nodes_nm=sol.nodes_nm)
-    sim = simulate(model, moments=moments, initial=sol.initial, duration_s=reference.duration_s, phase=phase_held)
+    guess = sol.guess if sol.guess is not None else _angles_only(sol)
+    resim = resimulate(model, moments=moments, guess=guess, duration_s=reference.duration_s, phase_held=phase_held,
+                       tolerance_deg=RESIM_TOLERANCE_DEG)
+    sim = resim.simulation
     warnings = list(sim.warnings)
-    sim_ok = bool(getattr(sim, "success", True) and sim.t_s.size >= 2
+    sim_ok = bool(resim.failed is None and sim.success and sim.t_s.size >= 2
                   and abs(float(sim.t_s[-1]) - reference.duration_s) < 1e-9)
-    at = float("nan")
-    if sim_ok:
-        gap = np.abs(CubicSpline(sim.t_s, sim.angles_rad, axis=0)(sol.t_s) - sol.angles_rad)
-        deviation = float(np.max(gap) * DEG_PER_RAD)
-        at = float(sol.t_s[np.unravel_index(np.argmax(gap), gap.shape)[0]])
-    else:
-        deviation = float("inf")
+    deviation = resim.deviation_deg if sim_ok else float("inf")
+    if not sim_ok:
         warnings.append(fit_warning("resimulation_failed", "the re-simulation of the fitted variables failed: "
-                                    f"{getattr(sim, 'message', 'it stopped early')}"))
-    if deviation > RESIM_TOLERANCE_DEG:
-        fix = "refine the mesh (n_intervals)"
-        if reference.duration_s > LONG_WINDOW_S:
-            # Single support is unstable: over a long window the forward simulation amplifies differences far
-            # below the transcription's accuracy (a slow walker's 0.9 s: about 4e6-fold in Model 2).
-            fix = (f"the window is {reference.duration_s:.2f} s long and the forward simulation of single support "
-                   "amplifies tiny differences over it; map it onto the paper's 0.36 s (--timing paper)")
+                                    f"{resim.failed or getattr(sim, 'message', 'it stopped early')}"))
+    elif resim.mode != "single shooting":
+        warnings.append(fit_warning("multiple_shooting", f"re-simulated by {resim.describe()}",
+                                    value=resim.growth_rate_per_s))
+    if sim_ok and deviation > RESIM_TOLERANCE_DEG:
         warnings.append(fit_warning(
             "resimulation_deviates", f"re-simulation deviates from the optimiser's trajectory by {deviation:.3f} deg "
-            f"(> {RESIM_TOLERANCE_DEG} deg): {fix}", time_s=at, value=deviation))
+            f"(> {RESIM_TOLERANCE_DEG} deg; {resim.describe()}): refine the mesh (n_intervals)", time_s=resim.at_s,
+            value=deviation))
     if not sol.success:
         warnings.append(fit_warning("not_converged", f"the optimiser did not converge: {sol.status}"))
-    success = bool(sol.success and sim_ok)
-    if not sol.success:
-        message = f"the optimiser did not converge: {sol.status}"
-    elif not sim_ok:
-        message = f"the optimiser converged ({sol.status}) but the re-simulation of its variables failed"
-    else:
-        message = f"converged ({sol.status})"
+    metrics = tracking_metrics(sim, reference) if sim_ok else _nan_metrics(model)
+    checks = fit_checks(model=model, options=opts, converged=sol.success, status=sol.status, resim=resim,
+                        angle_rms_deg=metrics["angle_rms_deg"], tracked=tracked)
+    failed = failure_message(checks)
+    success = failed is None
+    message = f"converged ({sol.status}); every check passed" if success else f"not a success: {failed}"
     return FitResult(
         model=model, reference=reference, options=opts, initial=sol.initial, moments=moments, simulation=sim,
         optimiser_t_s=sol.t_s, optimiser_angles_rad=sol.angles_rad, cost=sol.cost, status=sol.status,
@@ -174,8 +194,17 @@ def finish(model, reference, opts, sol: Solution, wall_s: float, phase_held: str
         resim_max_deviation_deg=deviation, switch_time_s=sol.switch_times_s[0] if sol.switch_times_s else None,
         switch_times_s=tuple(sol.switch_times_s), heel_rise_time_s=sim.heel_rise_time_s(),
         start_costs=sol.start_costs, phase_held=phase_held, warnings=tuple(str(w) for w in warnings),
-        warning_details=tuple(warnings),
-        **(tracking_metrics(sim, reference) if sim_ok else _nan_metrics(model)))
+        warning_details=tuple(warnings), checks=checks, resimulation=resim.describe(),
+        resim_segment_starts_s=resim.segment_starts_s, growth_rate_per_s=resim.growth_rate_per_s,
+        single_shooting_deviation_deg=resim.single_shooting_deviation_deg, **metrics)
+
+
+def _angles_only(sol: Solution):
+    """A :class:`Guess` of a solution that carries none: angles at its points, rates by differences."""
+    from gaitladder.fitting.guess import Guess
+    vel = np.gradient(sol.angles_rad, sol.t_s, axis=0)
+    return Guess(t_s=sol.t_s, angles_rad=sol.angles_rad, velocities_rps=vel, accelerations_rps2=np.zeros_like(vel),
+                 nodes_nm=sol.nodes_nm, switch_times_s=tuple(sol.switch_times_s))
 
 
 def _nan_metrics(model) -> dict:

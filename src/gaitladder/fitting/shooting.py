@@ -39,8 +39,8 @@ from gaitladder.dynamics.actuation import cubic_bspline, _coefficient_map
 from gaitladder.fitting.cost import (REFERENCE_NODES, cost_weights, full_selection, point_cost_function,
                                      reference_digest, reference_matrix)
 from gaitladder.fitting.guess import Guess
-from gaitladder.fitting.transcription import (EVENTS, CompiledNLP, compiled, contact_parameters, initial_from,
-                                              model_key, phase_plan, structural_options)
+from gaitladder.fitting.transcription import (CONTACT_PARAMETERS, EVENTS, CompiledNLP, compiled, contact_parameters,
+                                              ground_rows, initial_from, model_key, phase_plan, structural_options)
 
 STEPS_PER_INTERVAL = 1
 """RK4 steps per collocation mesh interval (``FitOptions.n_intervals``); 60 intervals -> 60 steps of 6 ms."""
@@ -87,11 +87,11 @@ class RK4Shooting:
 
     def _functions(self, spec):
         """SX ``step(x, t, h, coef, p) -> [x+, x'(t)]``, ``slope(x, t, coef, p)`` and
-        ``point(x, t, coef, w, p, c) -> [integrand, event gap]``."""
+        ``point(x, t, coef, w, p, c) -> [integrand, event gap, ground rows]`` (:func:`ground_rows`)."""
         n, K, T, dyn = spec.eq.n, self.K, self.T, spec.dyn
         x, t, h = ca.SX.sym("x", 2 * n), ca.SX.sym("t"), ca.SX.sym("h")
         coef = ca.SX.sym("coef", K + 2, self.m)
-        p, c = ca.SX.sym("p", dyn.params.size), ca.SX.sym("c", 2)
+        p, c = ca.SX.sym("p", dyn.params.size), ca.SX.sym("c", CONTACT_PARAMETERS)
         w = ca.SX.sym("w", 2 * self.S + 4)
 
         def rhs(state, time):
@@ -107,16 +107,15 @@ class RK4Shooting:
         q, qd, u = x[:n], x[n:], _spline_value(t, coef, T, K)
         ref = _spline_value(t, self._refc, T, REFERENCE_NODES)
         integrand = self._cost(ca.mtimes(ca.DM(sel), q) + ca.DM(off), ca.mtimes(ca.DM(sel), qd), u, ref, t, w)
-        if spec.end_event is not None:
-            gap = EVENTS[spec.end_event](spec)(q, qd, dyn.accel(q, qd, u, p), p, c)
-        else:
-            gap = ca.SX(0)
-        point = ca.Function("point", [x, t, coef, w, p, c], [integrand, gap])
+        qdd = dyn.accel(q, qd, u, p)
+        gap = EVENTS[spec.end_event](spec)(q, qd, qdd, p, c) if spec.end_event is not None else ca.SX(0)
+        ground = ground_rows(self.model, spec)(q, qd, qdd, p, c)
+        point = ca.Function("point", [x, t, coef, w, p, c], [integrand, gap, ground])
         return step, slope, point
 
     def _build(self):
         S, m = self.S, self.m
-        self.P_w, self.P_c = ca.MX.sym("w", 2 * S + 4), ca.MX.sym("c", 2)
+        self.P_w, self.P_c = ca.MX.sym("w", 2 * S + 4), ca.MX.sym("c", CONTACT_PARAMETERS)
         self.P_dyn = [ca.MX.sym(f"p{k}", s.dyn.params.size) for k, s in enumerate(self.plan)]
         p_all = ca.vertcat(self.P_w, self.P_c, *self.P_dyn)
         mass = self.P_w[2 * S]
@@ -162,7 +161,8 @@ class RK4Shooting:
             XM = (X[:, :N] + X[:, 1:]) / 2 + h / 8 * (KX[:, :N] - KX[:, 1:])
             tm = grid[:, :N] + h / 2
             args = (coef, self.P_w, pd, self.P_c)
-            integrand, gap = point.map(N + 1)(X, grid, *args)
+            integrand, gap, ground = point.map(N + 1)(X, grid, *args)
+            constrain(ground, 0.0, np.inf)
             integrand_mid = point.map(N)(XM, tm, *args)[0]
             self.J = self.J + (ca.sum2(integrand[:, :N] + integrand[:, 1:]) + 4 * ca.sum2(integrand_mid)) * h / (6 * self.T)
             if spec.end_event is not None:  # the event holds through the phase and is met at its end

@@ -50,6 +50,7 @@ import casadi as ca
 import numpy as np
 from scipy.interpolate import CubicSpline
 
+from gaitladder.conventions import FRICTION_COEFFICIENT
 from gaitladder.dynamics.constraints import contact_rows
 from gaitladder.dynamics.lagrange import derive
 from gaitladder.dynamics.swap import moment_swap, swap_function_p
@@ -60,8 +61,6 @@ from gaitladder.model.events import HEEL_STRIKE, TOE_OFF, lost_contact, lost_con
 from gaitladder.reference.gait_table import WINTER_STRIDE_TIME_S
 from gaitladder.simulation.state import consistent_state
 
-FRICTION_COEFFICIENT = 0.8
-"""Coulomb bound |F_x| <= mu F_y of each foot (dimensionless)."""
 DEFAULT_INTERVALS = FrozenMap({"loading": 4, "flat_double": 3, "foot_flat": 10, "heel_rise": 10})
 """Mesh intervals per phase of the half stride."""
 REFINED_INTERVALS = FrozenMap({"loading": 12, "flat_double": 3, "foot_flat": 12, "heel_rise": 30})

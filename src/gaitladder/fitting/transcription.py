@@ -19,6 +19,7 @@ from typing import Callable
 import casadi as ca
 import numpy as np
 
+from gaitladder.conventions import FRICTION_COEFFICIENT
 from gaitladder.dynamics.lagrange import derive
 from gaitladder.fitting.ipopt import SolveOutcome, ipopt_solver, run
 from gaitladder.model.description import ModelDescription
@@ -108,6 +109,9 @@ class PhaseSpec:
         The transition event that ends the phase (None for the last).
     heel_above_ground : bool
         The stance foot is free in this phase, so its heel must stay above the ground (foot angle <= 0 rad).
+    cop_behind_mtp : bool
+        Hold the COP behind the MTP while the foot is held flat. False only in a guess stage: the first phase
+        alone of a plan whose transition is the COP reaching the MTP, fitted to find where it does.
     """
 
     name: str
@@ -115,6 +119,7 @@ class PhaseSpec:
     freed: tuple
     end_event: str | None
     heel_above_ground: bool
+    cop_behind_mtp: bool = True
 
     @property
     def eq(self):
@@ -126,8 +131,12 @@ def transition_event(t) -> str:
     return getattr(t, "event", t.condition)
 
 
-def phase_plan(model: ModelDescription, phases: tuple) -> tuple:
-    """The :class:`PhaseSpec` of each phase in ``phases`` (a sequence the model's transitions follow)."""
+def phase_plan(model: ModelDescription, phases: tuple, *, guess_stage: bool = False) -> tuple:
+    """The :class:`PhaseSpec` of each phase in ``phases`` (a sequence the model's transitions follow).
+
+    ``guess_stage``: ``phases`` is the first phase alone of a longer plan, fitted for a first guess of its
+    switch: a COP that would pass the MTP is what marks it, so the COP is not held behind it there.
+    """
     foot = model.foot_contact.segment if model.foot_contact is not None else None
     specs = []
     for k, name in enumerate(phases):
@@ -144,7 +153,10 @@ def phase_plan(model: ModelDescription, phases: tuple) -> tuple:
                 raise ValueError(f"model {model.name}: the fit has no constraint for event {end!r}; "
                                  f"known: {', '.join(EVENTS)}")
         heel = foot is not None and foot in dyn.eq.coordinates
-        specs.append(PhaseSpec(name=name, dyn=dyn, freed=freed, end_event=end, heel_above_ground=heel))
+        own = model.transition_from(name)
+        free_cop = guess_stage and own is not None and transition_event(own) == COP_REACHES_MTP
+        specs.append(PhaseSpec(name=name, dyn=dyn, freed=freed, end_event=end, heel_above_ground=heel,
+                               cop_behind_mtp=not free_cop))
     return tuple(specs)
 
 
@@ -156,11 +168,47 @@ def phase_sequence(model: ModelDescription) -> tuple:
     return tuple(seq)
 
 
+CONTACT_PARAMETERS = 3
+"""Length of :func:`contact_parameters`."""
+
+
 def contact_parameters(model: ModelDescription) -> np.ndarray:
-    """``[x_mtp m (foot frame), body weight N]``: the event constraints' numbers (zeros without a foot contact)."""
+    """``[x_mtp m, body weight N, x_heel m]`` (foot frame): the event and ground constraints' numbers.
+
+    The foot's points are zero without a foot contact.
+    """
     fc = model.foot_contact
     bw = float(model.total_mass_kg * model.gravity_mps2)
-    return np.array([fc.mtp_m[0] if fc is not None else 0.0, bw])
+    return np.array([fc.mtp_m[0] if fc is not None else 0.0, bw, fc.heel_m[0] if fc is not None else 0.0])
+
+
+def foot_held_flat(model: ModelDescription, phase: str) -> bool:
+    """Whether the stance foot is locked (flat on the ground) in ``phase``: its COP must lie between heel and MTP."""
+    fc = model.foot_contact
+    return fc is not None and fc.segment in model.phase(phase).locked_rad
+
+
+def ground_rows(model: ModelDescription, spec: PhaseSpec) -> ca.Function:
+    """``(q, qd, qdd, p, c) -> rows >= 0``: the ground can only push, within friction, under the foot.
+
+    Rows (each over the body weight): ``F_y`` (unilateral contact); ``mu F_y - F_x`` and ``mu F_y + F_x`` (the
+    friction cone, ``mu`` = :data:`gaitladder.conventions.FRICTION_COEFFICIENT`); while the foot is held flat,
+    the COP's moment ``F_y (x_cop - x_heel)`` (m; COP in front of the heel) and, unless the phase's own event
+    already holds the COP behind the MTP (``cop_reaches_mtp``) or it is a guess stage
+    (:attr:`PhaseSpec.cop_behind_mtp`), ``F_y (x_mtp - x_cop)``.
+    """
+    n, dyn = spec.eq.n, spec.dyn
+    q, qd, qdd = ca.SX.sym("q", n), ca.SX.sym("qd", n), ca.SX.sym("qdd", n)
+    p, c = ca.SX.sym("p", dyn.params.size), ca.SX.sym("c", CONTACT_PARAMETERS)
+    out = dyn.outputs(q, qd, qdd, p)
+    fx, fy, moment, bw = out[0], out[1], out[2], c[1]
+    rows = [fy / bw, (FRICTION_COEFFICIENT * fy - fx) / bw, (FRICTION_COEFFICIENT * fy + fx) / bw]
+    if foot_held_flat(model, spec.name):
+        rows.append((moment - c[2] * fy) / bw)
+        if spec.end_event != COP_REACHES_MTP and spec.cop_behind_mtp:
+            rows.append((c[0] * fy - moment) / bw)
+    return ca.Function("ground_rows", [q, qd, qdd, p, c], [ca.vertcat(*rows)],
+                       {"is_diff_in": [True, True, True, False, False]})
 
 
 def _cop_reaches_mtp(spec: PhaseSpec) -> ca.Function:
@@ -170,7 +218,7 @@ def _cop_reaches_mtp(spec: PhaseSpec) -> ca.Function:
     """
     n, dyn = spec.eq.n, spec.dyn
     q, qd, qdd = ca.SX.sym("q", n), ca.SX.sym("qd", n), ca.SX.sym("qdd", n)
-    p, c = ca.SX.sym("p", dyn.params.size), ca.SX.sym("c", 2)
+    p, c = ca.SX.sym("p", dyn.params.size), ca.SX.sym("c", CONTACT_PARAMETERS)
     out = dyn.outputs(q, qd, qdd, p)
     return ca.Function("cop_gap", [q, qd, qdd, p, c], [(out[2] - c[0] * out[1]) / c[1]],
                        {"is_diff_in": [True, True, True, False, False]})
@@ -280,8 +328,8 @@ def structural_options(opts) -> tuple:
 
 
 def model_key(plan: tuple) -> tuple:
-    """What identifies a plan's equations (structure keys, or the descriptions)."""
-    return tuple(s.dyn.key for s in plan)
+    """What identifies a plan's equations and ground rows (structure keys, or the descriptions)."""
+    return tuple((s.dyn.key, s.cop_behind_mtp) for s in plan)
 
 
 def initial_from(plan: tuple, q0, qd0) -> InitialState:

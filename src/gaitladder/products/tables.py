@@ -80,15 +80,16 @@ def table1_csv(rows: list[dict], *, with_paper: bool = True) -> str:
     return "\n".join(lines) + "\n"
 
 
-def table1_markdown(rows: list[dict], *, note: str = "", subject: str | None = None) -> str:
+def table1_markdown(rows: list[dict], *, note: str = "", subject: str | None = None, failed: tuple = ()) -> str:
     """Table 1 laid out like the paper's: one row per entry, a column per model, ours / paper.
 
     With ``subject`` (a subject's reference, not Winter's) the title names the subject and each
     cell holds this run's value alone: the paper's numbers are errors from Winter's mean.
+    ``failed``: the models whose fit failed its checks; their column says so and holds no number.
     """
     if subject is not None:
-        return _subject_table1_markdown(rows, note=note, subject=subject)
-    models = sorted({r["model"] for r in rows})
+        return _subject_table1_markdown(rows, note=note, subject=subject, failed=failed)
+    models = sorted({r["model"] for r in rows} | set(failed))
     keys = []
     for r in rows:
         k = (r["quantity"], r["item"], r["unit"])
@@ -104,6 +105,9 @@ def table1_markdown(rows: list[dict], *, note: str = "", subject: str | None = N
         cells = []
         for m in models:
             r = cell.get(k + (m,))
+            if m in failed:
+                cells.append("failed")
+                continue
             if r is None:
                 cells.append("N/A")
                 continue
@@ -117,8 +121,8 @@ def table1_markdown(rows: list[dict], *, note: str = "", subject: str | None = N
     return "\n".join(out) + "\n"
 
 
-def _subject_table1_markdown(rows: list[dict], *, note: str, subject: str) -> str:
-    models = sorted({r["model"] for r in rows})
+def _subject_table1_markdown(rows: list[dict], *, note: str, subject: str, failed: tuple = ()) -> str:
+    models = sorted({r["model"] for r in rows} | set(failed))
     keys = list(dict.fromkeys((r["quantity"], r["item"], r["unit"]) for r in rows))
     cell = {(r["quantity"], r["item"], r["unit"], r["model"]): r for r in rows}
     out = [f"# Table 1: RMS errors from the subject's reference ({subject})", ""]
@@ -127,7 +131,8 @@ def _subject_table1_markdown(rows: list[dict], *, note: str, subject: str) -> st
     out.append("| quantity | " + " | ".join(f"Model {m}" for m in models) + " |")
     out.append("|---|" + "---:|" * len(models))
     for k in keys:
-        cells = [("N/A" if cell.get(k + (m,)) is None else f"{cell[k + (m,)]['this_project']:.2f}") for m in models]
+        cells = [("failed" if m in failed else "N/A" if cell.get(k + (m,)) is None else
+                  f"{cell[k + (m,)]['this_project']:.2f}") for m in models]
         out.append(f"| {k[1]} {k[0]} ({k[2]}) | " + " | ".join(cells) + " |")
     out += ["", "The paper's Table 1 is of errors from Winter's mean, so it is not set beside this subject's."]
     return "\n".join(out) + "\n"

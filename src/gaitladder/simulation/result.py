@@ -1,7 +1,7 @@
 """The result of a simulation: its sampled trajectories, events, status and warnings, and their assembly from integrator pieces."""
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 import math
 
 import casadi as ca
@@ -287,3 +287,49 @@ def assemble(model, run: Run, moments, rtol, atol, method) -> SimulationResult:
         root_m=cat["root"], root_velocity_mps=cat["root_v"],
         foot_grf_n=FrozenMap({f: np.concatenate(v[0]) for f, v in foot_rows.items()}) if feet else None,
         foot_cop_x_m=FrozenMap({f: np.concatenate(v[1]) for f, v in foot_rows.items()}) if feet else None)
+
+
+_WORST = {"negative_vertical_grf": min, "foot_past_vertical": min}
+"""How two warnings of one code combine their values (the worst of both); any other code takes the max."""
+
+
+def concatenate(pieces) -> SimulationResult:
+    """One :class:`SimulationResult` of simulations of consecutive pieces of a window, in time order.
+
+    Each piece keeps its samples before the next one's start (a multiple-shooting re-simulation: every piece
+    starts from its own state); events are joined, and the warnings of a code merged into the first one's
+    time and text with the worst value of all. The status is the first failure's, else the last piece's.
+    """
+    pieces = sorted(pieces, key=lambda r: float(r.t_s[0]) if r.t_s.size else math.inf)
+    if len(pieces) == 1:
+        return pieces[0]
+    cut = []
+    for k, r in enumerate(pieces):
+        end = float(pieces[k + 1].t_s[0]) if k + 1 < len(pieces) and pieces[k + 1].t_s.size else math.inf
+        cut.append((r, r.t_s < end - 1e-12))
+    fields = ("t_s", "angles_rad", "velocities_rps", "accelerations_rps2", "moments_nm", "grf_n", "cop_x_m",
+              "com_m", "kinetic_energy_j", "potential_energy_j")
+    arrays = {f: np.concatenate([getattr(r, f)[keep] for r, keep in cut]) for f in fields}
+    for f in ("root_m", "root_velocity_mps"):
+        if all(getattr(r, f) is not None for r, _ in cut):
+            arrays[f] = np.concatenate([getattr(r, f)[keep] for r, keep in cut])
+    if all(r.foot_grf_n is not None for r, _ in cut):
+        feet = tuple(pieces[0].foot_grf_n)
+        arrays["foot_grf_n"] = FrozenMap({f: np.concatenate([r.foot_grf_n[f][keep] for r, keep in cut])
+                                          for f in feet})
+        arrays["foot_cop_x_m"] = FrozenMap({f: np.concatenate([r.foot_cop_x_m[f][keep] for r, keep in cut])
+                                            for f in feet})
+    merged = {}
+    for r, _ in cut:
+        for w in r.warnings:
+            old = merged.get(w.code)
+            if old is None:
+                merged[w.code] = w
+            elif w.value is not None and old.value is not None:
+                merged[w.code] = replace(old, value=_WORST.get(w.code, max)(old.value, w.value))
+    failed = next((r for r, _ in cut if not r.success), None)
+    last = failed or pieces[-1]
+    return replace(pieces[0], **arrays, phase=tuple(p for r, keep in cut for p, k in zip(r.phase, keep) if k),
+                   events=tuple(e for r, _ in cut for e in r.events),
+                   warnings=tuple(sorted(merged.values(), key=lambda w: w.time_s)),
+                   status=last.status, message=last.message)

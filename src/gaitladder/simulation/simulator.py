@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from gaitladder.dynamics.actuation import MomentSchedule
 from gaitladder.dynamics.lagrange import OUTPUT_NAMES, derive
 from gaitladder.model.description import ModelDescription
@@ -32,7 +34,8 @@ def default_tolerances():
 
 def simulate(model: ModelDescription, *, moments: MomentSchedule, initial: InitialState,
              duration_s: float, phase: str | None = None, rtol: float | None = None,
-             atol: float | None = None, method: str = "cvodes") -> SimulationResult:
+             atol: float | None = None, method: str = "cvodes", start_s: float = 0.0,
+             stop_s: float | None = None, start_phase: str | None = None) -> SimulationResult:
     """Simulate ``model`` from ``initial`` for ``duration_s`` seconds under ``moments``.
 
     Parameters
@@ -55,6 +58,15 @@ def simulate(model: ModelDescription, *, moments: MomentSchedule, initial: Initi
         ``scipy.integrate.solve_ivp`` method (e.g. ``"DOP853"``): the same
         equations evaluated from Python, about 50x slower; kept as an
         independent check.
+    start_s : float
+        Start the integration at this time (s, on the moments' clock, 0 <= start_s < duration_s) from
+        ``initial``: a piece of the window, e.g. one segment of a multiple-shooting re-simulation. The
+        samples run from ``start_s`` to ``stop_s``.
+    stop_s : float, optional
+        End the integration here (s, ``start_s < stop_s <= duration_s``); default ``duration_s``.
+    start_phase : str, optional
+        The phase ``initial`` belongs to when following the transitions from a later phase than the
+        first (ignored with ``phase``, which holds a phase throughout).
 
     Returns
     -------
@@ -81,11 +93,20 @@ def simulate(model: ModelDescription, *, moments: MomentSchedule, initial: Initi
     atol = d_atol if atol is None else atol
     if not (rtol > 0 and atol > 0):
         raise ValueError(f"tolerances must be > 0, got rtol={rtol!r}, atol={atol!r}")
+    stop_s = duration_s if stop_s is None else stop_s
+    if not (math.isfinite(start_s) and math.isfinite(stop_s) and 0.0 <= start_s < stop_s <= duration_s + 1e-12):
+        raise ValueError(f"need 0 <= start_s < stop_s <= {duration_s} s, got start_s={start_s!r}, stop_s={stop_s!r}")
     follow = phase is None
     check_resets(model, follow=follow)
-    eq = derive(model, phase or model.phases[0].name)
+    first = phase or start_phase or model.phases[0].name
+    model.phase(first)
+    eq = derive(model, first)
     y0 = initial_vector(eq, initial)
-    run = integrator_for(method)(model, eq, y0, moments, sample_times(duration_s), follow=follow,
+    t_samples = sample_times(duration_s)
+    if start_s > 0.0 or stop_s < duration_s:
+        inside = t_samples[(t_samples > start_s + 1e-12) & (t_samples < stop_s - 1e-12)]
+        t_samples = np.concatenate([[start_s], inside, [stop_s]])
+    run = integrator_for(method)(model, eq, y0, moments, t_samples, follow=follow,
                                  rtol=rtol, atol=atol, method=method)
     return assemble(model, run, moments, rtol, atol, method)
 

@@ -43,7 +43,10 @@ def fit_summary(result: FitResult, *, extra: dict | None = None) -> dict:
     Keys: ``model``, ``model_number``, ``mass_kg``, ``height_m``, ``method``, ``seed``, ``starts``,
     ``timing``, ``duration_s``, ``reference_source``, ``phase_held``, ``angle_rms_deg``,
     ``velocity_rms_dps``, ``moment_rms_nm``, ``grf_rms_bw_pct``, ``cost``, ``solver_status``, ``success``,
-    ``iterations``, ``wall_time_s``, ``resim_max_deviation_deg``, ``switch_time_s``, ``heel_rise_time_s``,
+    ``iterations``, ``wall_time_s``, ``resim_max_deviation_deg``, ``resimulation`` (single or multiple
+    shooting, and why), ``resim_segment_starts_s``, ``growth_rate_per_s``, ``single_shooting_deviation_deg``,
+    ``message``, ``checks`` (every check of a success: name, passed, value, bound, unit, text),
+    ``failed_checks``, ``switch_time_s``, ``heel_rise_time_s``,
     ``start_costs``, ``warnings``, ``options``, ``versions``, ``description`` (``model.to_dict()``), then
     ``extra``.
     """
@@ -60,6 +63,11 @@ def fit_summary(result: FitResult, *, extra: dict | None = None) -> dict:
         "cost": result.cost, "solver_status": result.status, "success": result.success,
         "iterations": result.iterations, "wall_time_s": result.wall_time_s,
         "resim_max_deviation_deg": result.resim_max_deviation_deg,
+        "resimulation": result.resimulation, "resim_segment_starts_s": list(result.resim_segment_starts_s),
+        "growth_rate_per_s": result.growth_rate_per_s,
+        "single_shooting_deviation_deg": result.single_shooting_deviation_deg,
+        "message": result.message, "checks": [c.to_dict() for c in result.checks],
+        "failed_checks": list(result.failed_checks),
         "switch_time_s": result.switch_time_s, "heel_rise_time_s": result.heel_rise_time_s,
         "start_costs": list(result.start_costs), "warnings": [str(w) for w in result.warnings],
         "options": asdict(result.options), "versions": versions(),

@@ -24,6 +24,7 @@ from gaitladder.storage.atomic import (discard, failed_path, holds_good_result, 
                                        usual_permissions)
 from gaitladder.storage.formats import _jsonable
 from gaitladder.storage.versions import versions
+from gaitladder.fitting.checks import failure_message
 from gaitladder.model.description import PAPER_SUBJECT, build_model
 from gaitladder.model.ladder import PAPER_MODELS
 from gaitladder.reference.gait_table import GaitTable, default_timing, model_reference
@@ -147,14 +148,24 @@ def reproduce(out_dir, *, seed: int = 0, starts: int = 16, timing: str | None = 
     say("writing tables, figures and findings")
     tmp = make_temp_dir(out.parent, name=out.name)
     try:
-        rows = table1_rows(fits) if fits else []
-        found = findings(fits, m1_free_hip=m1_free, m1_held=m1_held) if fits else []
+        # No number of a fit that failed its checks is a result: Table 1, the findings, the mechanisms and the
+        # figures are the successful fits'; the failed ones are named, and the findings they would judge counted.
+        good = {n: r for n, r in fits.items() if r.success}
+        failed = {n: r for n, r in fits.items() if not r.success}
+        m1_free_ok = m1_free if m1_free is not None and m1_free.success else None
+        m1_held_ok = m1_held if m1_held is not None and m1_held.success else None
+        rows = table1_rows(good) if good else []
+        found = findings(good, m1_free_hip=m1_free_ok, m1_held=m1_held_ok) if good else []
+        left_out = (len(findings(fits, m1_free_hip=m1_free, m1_held=m1_held)) - len(found)) if fits else 0
         stride_found = _write_stride_outputs(tmp, stride) if stride else []
-        if fits:
-            _write_outputs(tmp, fits, rows, found, m1_free, timing=timing, seed=seed, starts=starts, method=method,
+        if good:
+            _write_outputs(tmp, good, rows, found, m1_free_ok, timing=timing, seed=seed, starts=starts, method=method,
                            source=(table.source if table else "winter1991"), times=times,
-                           wall=time.perf_counter() - t0, complete=complete, subject_said=said, m1_held=m1_held,
-                           stride_found=stride_found, stride=stride, parallel=parallel)
+                           wall=time.perf_counter() - t0, complete=complete, subject_said=said, m1_held=m1_held_ok,
+                           stride_found=stride_found, stride=stride, parallel=parallel, failed=failed,
+                           left_out=left_out)
+        elif fits:
+            _write_failed_only(tmp, failed, left_out, wall=time.perf_counter() - t0)
         else:
             _write_stride_only(tmp, stride, stride_found, timing=timing, wall=time.perf_counter() - t0,
                                complete=complete)
@@ -285,8 +296,31 @@ def _write_stride_only(tmp: Path, stride, stride_found, *, timing, wall, complet
     (tmp / "reproduce.json").write_text(json.dumps(_jsonable(summary), indent=2) + "\n")
 
 
+def failed_note(failed: dict, left_out: int) -> str:
+    """One paragraph naming the models whose fit failed its checks and how many findings were left out."""
+    if not failed:
+        return ""
+    names = "; ".join(f"Model {n}: {failure_message(r.checks) or r.message}" for n, r in sorted(failed.items()))
+    return (f"Not a success, so no number of theirs is reported here: {names}. "
+            f"{left_out} finding(s) that need them are left out.")
+
+
+def _write_failed_only(tmp: Path, failed: dict, left_out: int, *, wall: float) -> None:
+    """The tables of a run whose every fit failed its checks: what failed, and no numbers."""
+    text = "# Table 1\n\n" + failed_note(failed, left_out) + "\n"
+    (tmp / "table1.md").write_text(text)
+    (tmp / "findings.md").write_text("# Findings\n\n" + failed_note(failed, left_out) + "\n")
+    for n, r in failed.items():
+        write_fit_dir(r, tmp / f"model{n}")
+    summary = {"all_converged": False, "converged": {n: False for n in failed},
+               "failed": {n: r.message for n, r in failed.items()},
+               "findings_left_out": left_out, "total_wall_time_s": wall, "versions": versions()}
+    (tmp / "reproduce.json").write_text(json.dumps(_jsonable(summary), indent=2) + "\n")
+
+
 def _write_outputs(tmp: Path, fits, rows, found, m1_free, *, timing, seed, starts, method, source, times, wall,
-                   complete, subject_said="", m1_held=None, stride_found=(), stride=None, parallel=False):
+                   complete, subject_said="", m1_held=None, stride_found=(), stride=None, parallel=False,
+                   failed=None, left_out=0):
     from gaitladder.products.figures import FIGURE_FILES, figure3_angles, figure4_moments, figure5_grf
     ref_any = next(iter(fits.values())).reference
     winter_ref = ref_any.is_winter
@@ -299,8 +333,10 @@ def _write_outputs(tmp: Path, fits, rows, found, m1_free, *, timing, seed, start
         note = (f"Subject {ref_any.subject}: {model.mass_kg:g} kg, {model.height_m:g} m ({subject_said}). "
                 + " ".join(line[0].upper() + line[1:] + "." for line in ref_any.describe())
                 + f" Method {method}, {starts} starts, seed {seed}.")
+    note = " ".join(x for x in (note, failed_note(failed or {}, left_out)) if x)
     (tmp / "table1.csv").write_text(table1_csv(rows, with_paper=winter_ref))
-    (tmp / "table1.md").write_text(table1_markdown(rows, note=note, subject=None if winter_ref else ref_any.subject))
+    (tmp / "table1.md").write_text(table1_markdown(rows, note=note, subject=None if winter_ref else ref_any.subject,
+                                                   failed=tuple(sorted(failed or {}))))
     winter = grf_features(ref_any.t_s, ref_any.grf_bw_pct)
     (tmp / "mechanisms.csv").write_text(mechanisms_csv(fits, winter=winter,
                                                        reference_label="winter" if winter_ref else "reference"))
@@ -330,7 +366,7 @@ def _write_outputs(tmp: Path, fits, rows, found, m1_free, *, timing, seed, start
             figure3_angles(pairs, tmp / FIGURE_FILES["figure3"])
         figure4_moments(pairs, tmp / FIGURE_FILES["figure4"])
         figure5_grf(pairs, tmp / FIGURE_FILES["figure5"])
-        for n, r in fits.items():
+        for n, r in {**fits, **(failed or {})}.items():
             write_fit_dir(r, tmp / f"model{n}")
 
     # Figure 3 (about half the drawing time) in a forked worker while this process draws the others.
@@ -354,7 +390,8 @@ def _write_outputs(tmp: Path, fits, rows, found, m1_free, *, timing, seed, start
         "table1_compared": sum(r["at_or_below_paper"] is not None for r in rows),
         "warnings": {n: [str(w) for w in r.warnings] for n, r in fits.items()},
         "all_converged": complete,
-        "converged": {n: bool(r.success) for n, r in fits.items()},
+        "converged": {n: bool(r.success) for n, r in sorted({**fits, **(failed or {})}.items())},
+        "failed": {n: r.message for n, r in (failed or {}).items()}, "findings_left_out": left_out,
         **({"stride": {n: {"success": s[0].success, "tracking": s[2],
                            "switch_times_s": list(s[0].switch_times_s)} for n, s in stride.items()},
             "stride_findings_reproduced": sum(f.reproduced for f in stride_found),
