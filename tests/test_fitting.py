@@ -34,12 +34,17 @@ def test_synthetic_truth_model2_recovers_state_nodes_and_kinematics():
     m = _model(2)
     winter = model_reference(m)
     t_nodes = node_times(0.36, 21)
-    # The truth: Winter's moments plus a smooth 15 N*m bump on each joint.
-    truth_nodes = winter.at(t_nodes)[2] + 15.0 * np.sin(np.pi * t_nodes / 0.36)[:, None]
-    truth_init = winter.initial_state()
-    sim = simulate(m, moments=MomentSchedule(m.moment_joints, t_nodes, truth_nodes),
-                   initial=truth_init, duration_s=0.36)
-    # The fit's initial guess (and its moment reference) are Winter's moments: 10.6 N*m RMS off the truth.
+    # The truth: Winter's moments plus a smooth bump on each joint, fitted once so that it is a motion the model
+    # can make (Winter's moments from Winter's state pull on the ground from 0.16 s: a truth no constrained fit
+    # may recover).
+    bumped = winter.at(t_nodes)[2] + 15.0 * np.sin(np.pi * t_nodes / 0.36)[:, None]
+    start = fit(m, _synthetic_reference(m, simulate(m, moments=MomentSchedule(m.moment_joints, t_nodes, bumped),
+                                                    initial=winter.initial_state(), duration_s=0.36),
+                                        moments_nm=winter.moments_nm), options=FitOptions(starts=1))
+    truth_nodes, truth_init, sim = start.moments.nodes_nm, start.initial, start.simulation
+    assert np.min(sim.grf_n[:, 1]) > 0
+    # The fit's initial guess (and its moment reference) are Winter's moments, several N*m RMS off the truth.
+    assert np.sqrt(np.mean((winter.at(t_nodes)[2] - truth_nodes) ** 2)) > 5.0
     res = fit(m, _synthetic_reference(m, sim, moments_nm=winter.moments_nm),
               options=FitOptions(starts=1, moment_weight=0.0))
     assert res.success

@@ -123,6 +123,9 @@ def _simulate_fit(args, ui: Ui) -> int:
     ui.progress(f"re-simulating the fit in {loaded.directory} ({loaded.model.name}, {loaded.duration_s:g} s"
                 + (f", phase {loaded.phase_held} held)" if loaded.phase_held else ")"))
     result = resimulate(loaded)
+    if len(loaded.summary.get("resim_segments") or []) > 1:
+        ui.note(f"re-run as the fit was re-simulated: {loaded.summary.get('resimulation')}; each segment from its "
+                "start state in fit.json")
     extra = {
         "subject": loaded.summary.get("subject") or "from the fit",
         "phase_held": loaded.phase_held,

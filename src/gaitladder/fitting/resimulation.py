@@ -58,6 +58,9 @@ class Resimulation:
         amplification. NaN when not computed (single shooting sufficed).
     failed : str or None
         Why a segment's integration failed, else None.
+    segment_states : tuple of (float, str, InitialState)
+        Each segment's start: time (s), phase and the fit's state there (what re-runs it: ``simulate(...,
+        start_s=, start_phase=, initial=)``).
     """
 
     simulation: SimulationResult
@@ -68,6 +71,7 @@ class Resimulation:
     single_shooting_deviation_deg: float
     growth_rate_per_s: float
     failed: str | None = None
+    segment_states: tuple = ()
 
     def describe(self) -> str:
         """One line: the mode, and why when it is multiple shooting."""
@@ -110,7 +114,9 @@ def resimulate(model, *, moments, guess, duration_s: float, phase_held: str | No
                       phase=phase_held)
     dev, at = _deviation(single, guess, 0.0, duration_s)
     if dev <= tolerance_deg:
-        return Resimulation(single, dev, at, "single shooting", (0.0,), dev, float("nan"))
+        return Resimulation(single, dev, at, "single shooting", (0.0,), dev, float("nan"),
+                            segment_states=((0.0, _phase_at(model, guess, 0.0, phase_held),
+                                             _state_at(model, guess, 0, phase_held)),))
     rate = growth_rate_per_s(model, moments=moments, guess=guess, phase_held=phase_held)
     n0 = 2 if not math.isfinite(rate) or rate <= 0 else math.ceil(rate * duration_s / math.log(SEGMENT_AMPLIFICATION))
     edges = list(np.linspace(0.0, duration_s, max(2, min(n0, MAX_SEGMENTS)) + 1))
@@ -128,11 +134,26 @@ def resimulate(model, *, moments, guess, duration_s: float, phase_held: str | No
             continue
         if not sim.success and failed is None:
             failed = f"segment from {a_s:.3f} s: {sim.message}"
-        pieces[a_s] = (sim, d, t_at)
+        pieces[a_s] = (sim, d, t_at, (a_s, _phase_at(model, guess, a_s, phase_held), _state_at(model, guess, i,
+                                                                                              phase_held)))
     starts = tuple(sorted(pieces))
     worst = max(starts, key=lambda s: pieces[s][1])
     joined = concatenate([pieces[s][0] for s in starts])
-    return Resimulation(joined, pieces[worst][1], pieces[worst][2], "multiple shooting", starts, dev, rate, failed)
+    return Resimulation(joined, pieces[worst][1], pieces[worst][2], "multiple shooting", starts, dev, rate, failed,
+                        segment_states=tuple(pieces[s][3] for s in starts))
+
+
+def resimulate_segments(model, *, moments, segment_states, duration_s: float, phase_held: str | None):
+    """Re-run a re-simulation from its segments' start states (``Resimulation.segment_states``), joined in time.
+
+    Each segment runs from its start to the next one's (the last to ``duration_s``), following the phases.
+    """
+    runs = []
+    for k, (t0, phase, state) in enumerate(segment_states):
+        stop = segment_states[k + 1][0] if k + 1 < len(segment_states) else duration_s
+        runs.append(simulate(model, moments=moments, initial=state, duration_s=duration_s, phase=phase_held,
+                             start_s=t0, stop_s=stop, start_phase=phase))
+    return concatenate(runs)
 
 
 def _segment(model, moments, guess, i, end_s, duration_s, phase_held):

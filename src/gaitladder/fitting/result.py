@@ -87,6 +87,8 @@ class FitResult:
         The open-loop growth rate of the dynamics along the fit, 1/s (NaN when single shooting sufficed).
     single_shooting_deviation_deg : float
         The single-shooting re-simulation's deviation, deg (equal to ``resim_max_deviation_deg`` when used).
+    resim_segment_states : tuple of (float, str, InitialState)
+        Each re-simulation segment's start time (s), phase and state: what re-runs ``simulation``.
     """
 
     model: ModelDescription
@@ -120,6 +122,7 @@ class FitResult:
     resim_segment_starts_s: tuple = (0.0,)
     growth_rate_per_s: float = float("nan")
     single_shooting_deviation_deg: float = float("nan")
+    resim_segment_states: tuple = ()
 
     @property
     def failed_checks(self) -> tuple:
@@ -196,7 +199,8 @@ def finish(model, reference, opts, sol: Solution, wall_s: float, phase_held: str
         start_costs=sol.start_costs, phase_held=phase_held, warnings=tuple(str(w) for w in warnings),
         warning_details=tuple(warnings), checks=checks, resimulation=resim.describe(),
         resim_segment_starts_s=resim.segment_starts_s, growth_rate_per_s=resim.growth_rate_per_s,
-        single_shooting_deviation_deg=resim.single_shooting_deviation_deg, **metrics)
+        single_shooting_deviation_deg=resim.single_shooting_deviation_deg,
+        resim_segment_states=resim.segment_states, **metrics)
 
 
 def _angles_only(sol: Solution):

@@ -16,6 +16,8 @@ result: it is written beside it (:func:`gaitladder.storage.atomic.place_result`)
 """
 from __future__ import annotations
 
+import math
+
 from dataclasses import asdict, dataclass
 import json
 from pathlib import Path
@@ -45,6 +47,7 @@ def fit_summary(result: FitResult, *, extra: dict | None = None) -> dict:
     ``velocity_rms_dps``, ``moment_rms_nm``, ``grf_rms_bw_pct``, ``cost``, ``solver_status``, ``success``,
     ``iterations``, ``wall_time_s``, ``resim_max_deviation_deg``, ``resimulation`` (single or multiple
     shooting, and why), ``resim_segment_starts_s``, ``growth_rate_per_s``, ``single_shooting_deviation_deg``,
+    ``resim_segments`` (each segment's start time s, phase and state in rad and rad/s at full precision),
     ``message``, ``checks`` (every check of a success: name, passed, value, bound, unit, text),
     ``failed_checks``, ``switch_time_s``, ``heel_rise_time_s``,
     ``start_costs``, ``warnings``, ``options``, ``versions``, ``description`` (``model.to_dict()``), then
@@ -66,6 +69,8 @@ def fit_summary(result: FitResult, *, extra: dict | None = None) -> dict:
         "resimulation": result.resimulation, "resim_segment_starts_s": list(result.resim_segment_starts_s),
         "growth_rate_per_s": result.growth_rate_per_s,
         "single_shooting_deviation_deg": result.single_shooting_deviation_deg,
+        "resim_segments": [{"start_s": t0, "phase": phase, "angles_rad": dict(state.angles_rad),
+                            "rates_rps": dict(state.velocities_rps)} for t0, phase, state in result.resim_segment_states],
         "message": result.message, "checks": [c.to_dict() for c in result.checks],
         "failed_checks": list(result.failed_checks),
         "switch_time_s": result.switch_time_s, "heel_rise_time_s": result.heel_rise_time_s,
@@ -190,17 +195,25 @@ def _fit_model(d: Path, summary: dict) -> ModelDescription:
 
 
 def resimulate(loaded: LoadedFit):
-    """The plain simulator's run of a loaded fit: its moments from its initial state, its phase held (or not).
+    """The plain simulator's run of a loaded fit, as the fit was re-simulated: its phase held (or not), from its
+    initial state (single shooting) or from each segment's start state in ``fit.json`` (multiple shooting).
 
     Raises
     ------
     InputError
-        When the integrator gives up (the directory's files were edited into nonsense).
+        When the integrator gives up (the directory's files were edited into nonsense), or fit.json's segments
+        cannot be read.
     """
+    from gaitladder.fitting.resimulation import resimulate_segments
     from gaitladder.simulation.simulator import simulate
+    segments = _segment_states(loaded)
     try:
-        result = simulate(loaded.model, moments=loaded.moments, initial=loaded.initial,
-                          duration_s=loaded.duration_s, phase=loaded.phase_held)
+        if len(segments) > 1:
+            result = resimulate_segments(loaded.model, moments=loaded.moments, segment_states=segments,
+                                         duration_s=loaded.duration_s, phase_held=loaded.phase_held)
+        else:
+            result = simulate(loaded.model, moments=loaded.moments, initial=loaded.initial,
+                              duration_s=loaded.duration_s, phase=loaded.phase_held)
     except RuntimeError as exc:  # the integrator gave up (a simulator that raises)
         message = str(exc)
     else:
@@ -209,6 +222,33 @@ def resimulate(loaded: LoadedFit):
         message = str(getattr(result, "message", "") or "the integrator stopped early")
     raise UserError(f"re-simulating {loaded.directory} failed: {' '.join(message.split())}; re-run "
                     "'gaitladder fit'")
+
+
+def _segment_states(loaded: LoadedFit) -> tuple:
+    """fit.json's re-simulation segments as ``(start_s, phase, InitialState)`` (empty when it has none)."""
+    from gaitladder.simulation.simulator import InitialState
+    raw = loaded.summary.get("resim_segments") or []
+    try:
+        out = []
+        for seg in raw:
+            phase = str(seg["phase"])
+            loaded.model.phase(phase)
+            free = set(loaded.model.free_segments(phase))
+            angles = {str(k): float(v) for k, v in seg["angles_rad"].items()}
+            rates = {str(k): float(v) for k, v in seg["rates_rps"].items()}
+            if set(angles) != free or set(rates) != free:
+                raise ValueError(f"a segment in phase {phase} must give {', '.join(sorted(free))}")
+            if not all(math.isfinite(v) for v in (*angles.values(), *rates.values())):
+                raise ValueError("a segment's state is not finite")
+            out.append((float(seg["start_s"]), phase, InitialState(angles_rad=angles, velocities_rps=rates)))
+        starts = [t for t, _, _ in out]
+        if out and (starts[0] != 0.0 or any(b <= a for a, b in zip(starts, starts[1:]))
+                    or starts[-1] >= loaded.duration_s):
+            raise ValueError("the segments' start times must rise from 0 within the duration")
+    except (KeyError, TypeError, ValueError, AttributeError) as exc:
+        raise UserError(f"{loaded.directory / 'fit.json'}: its re-simulation segments cannot be read "
+                        f"({' '.join(str(exc).split())}); re-run 'gaitladder fit'") from None
+    return tuple(out)
 
 
 def fit_reference(loaded: LoadedFit, *, warn=None):

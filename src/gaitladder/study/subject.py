@@ -182,8 +182,16 @@ class SubjectResult:
     models: tuple = field(default_factory=tuple)
 
     def fits(self) -> dict:
-        """Model number -> FitResult of the models that succeeded."""
-        return {r.model_number: r.fit for r in self.models if r.ok}
+        """Model number -> FitResult of the models whose task ran and whose fit is a success (every check passed).
+
+        A fit that failed its checks gives no number to a cohort's tables, figures or findings; it is listed in
+        ``failures.csv`` with its reason (:meth:`failed_fits`).
+        """
+        return {r.model_number: r.fit for r in self.models if r.converged}
+
+    def failed_fits(self) -> dict:
+        """Model number -> why: the models whose task ran but whose fit is not a success."""
+        return {r.model_number: r.fit.message for r in self.models if r.ok and not r.fit.success}
 
 
 def load_subject_table(spec: SubjectSpec) -> GaitTable:
