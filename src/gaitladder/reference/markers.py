@@ -385,17 +385,14 @@ def read_c3d(path, *, forward_axis: str = "+x", up_axis: str = "+z",
         Sagittal coordinates in m (``POINT:UNITS`` converted); time from
         ``POINT:RATE`` and the first frame.
     """
-    try:
-        import ezc3d
-    except ImportError:
-        raise MarkerError("reading C3D needs the ezc3d package: pip install 'gaitladder[markers]' "
-                          "(or export the markers to TRC/CSV)") from None
+    from gaitladder.reference.trial.c3d import MARKERS_EXTRA, have_ezc3d, open_c3d
+    if not have_ezc3d():
+        raise MarkerError(f"reading C3D needs the ezc3d package: {MARKERS_EXTRA} "
+                          "(or export the markers to TRC/CSV)")
     if not os.path.isfile(path):
         raise MarkerError(f"cannot read marker file {path}: no such file; check the path")
-    try:
-        c = ezc3d.c3d(str(path))
-    except Exception as exc:  # ezc3d raises plain RuntimeError/IOError for bad files
-        raise MarkerError(f"{path}: not a readable C3D file ({exc}); check the file") from None
+    # In a child process: a damaged file that crashes ezc3d (SIGSEGV) is then this file's error.
+    c = open_c3d(path)
     pt = c["parameters"]["POINT"]
     labels = [normalise_name(s) for s in pt["LABELS"]["value"]]
     rate = float(np.ravel(pt["RATE"]["value"])[0])

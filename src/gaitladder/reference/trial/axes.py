@@ -66,16 +66,60 @@ def detect_axes(recording, pelvis_labels, foot_labels, *, forward: str | None = 
     else:
         up = parse_axis(up, "--up-axis")
         sources.append(f"up {up} given")
+    if forward is not None:
+        forward = parse_axis(forward, "--forward-axis")
+        if forward[1] == up[1]:
+            raise InputError(f"walking axis {forward} and up axis {up} are the same lab axis; "
+                             "give different --forward-axis and --up-axis")
+    if "given" in sources[-1]:
+        _check_given_up(recording, pelvis_labels, foot_labels, up)
     if forward is None:
         forward = _detect_forward(recording, pelvis_labels, up)
         sources.append(f"forward {forward} from the pelvis's travel")
     else:
-        forward = parse_axis(forward, "--forward-axis")
+        _check_given_forward(recording, pelvis_labels, up, forward)
         sources.append(f"forward {forward} given")
-    if forward[1] == up[1]:
-        raise InputError(f"walking axis {forward} and up axis {up} are the same lab axis; "
-                        "give different --forward-axis and --up-axis")
     return LabAxes(forward=forward, up=up, source="; ".join(sources))
+
+
+def _signed(axis: str) -> np.ndarray:
+    return LabAxes(forward=axis, up=axis, source="").unit("up")
+
+
+def _pelvis_over_feet(recording, pelvis_labels, foot_labels):
+    """Mean pelvis-marker position minus mean foot-marker position (3,), m (NaN-free markers' means)."""
+    pelvis = np.nanmean([np.nanmean(recording.markers_m[n], axis=0) for n in pelvis_labels], axis=0)
+    feet = np.nanmean([np.nanmean(recording.markers_m[n], axis=0) for n in foot_labels], axis=0)
+    return pelvis - feet
+
+
+def _check_given_up(recording, pelvis_labels, foot_labels, up):
+    """InputError when the pelvis does not sit above the feet along the given up axis (axes swapped or mistyped):
+    the angles of a wrong plane are nonsense, not an error the later steps would catch."""
+    d = _pelvis_over_feet(recording, pelvis_labels, foot_labels)
+    along = float(d @ _signed(up))
+    k = int(np.argmax(np.abs(d)))
+    if not along >= 0.5 * float(np.abs(d[k])):
+        best = ("+" if d[k] > 0 else "-") + _AXES[k]
+        raise InputError(f"--up-axis {up}: the pelvis markers sit {along:+.2f} m above the feet along it, but "
+                         f"{abs(d[k]):.2f} m along {best}; give --up-axis {best} (or leave it out: it is detected)")
+
+
+def _check_given_forward(recording, pelvis_labels, up, forward):
+    """InputError when an overground walk (pelvis travel >= 0.2 m) does not go along the given forward axis."""
+    centre = np.nanmean([recording.markers_m[n] for n in pelvis_labels], axis=0)
+    seen = np.where(np.all(np.isfinite(centre), axis=1))[0]
+    if seen.size < 2:
+        return
+    travel = centre[seen[-1]] - centre[seen[0]]
+    travel[_AXES.index(up[1])] = 0.0
+    k = int(np.argmax(np.abs(travel)))
+    along = float(travel @ _signed(forward))
+    if abs(travel[k]) >= 0.2 and not along >= 0.5 * abs(travel[k]):
+        best = ("+" if travel[k] > 0 else "-") + _AXES[k]
+        raise InputError(f"--forward-axis {forward}: the pelvis travels {along:+.2f} m along it, but "
+                         f"{abs(travel[k]):.2f} m along {best}; give --forward-axis {best} (or leave it out: it is "
+                         "detected)")
 
 
 def _detect_up(recording, pelvis_labels, foot_labels):
@@ -87,9 +131,7 @@ def _detect_up(recording, pelvis_labels, foot_labels):
         mean = np.concatenate(loaded).mean(axis=0)
         k = int(np.argmax(np.abs(mean)))
         return ("+" if mean[k] > 0 else "-") + _AXES[k], "the force plates' mean force"
-    pelvis = np.nanmean([np.nanmean(recording.markers_m[n], axis=0) for n in pelvis_labels], axis=0)
-    feet = np.nanmean([np.nanmean(recording.markers_m[n], axis=0) for n in foot_labels], axis=0)
-    d = pelvis - feet
+    d = _pelvis_over_feet(recording, pelvis_labels, foot_labels)
     k = int(np.argmax(np.abs(d)))
     return ("+" if d[k] > 0 else "-") + _AXES[k], "the pelvis markers' height above the feet"
 

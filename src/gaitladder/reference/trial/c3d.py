@@ -23,24 +23,144 @@ def _value(group: dict, key: str):
     return entry["value"] if isinstance(entry, dict) and "value" in entry else None
 
 
-def read_c3d_recording(path) -> LabRecording:
+MARKERS_EXTRA = "pip install 'gaitladder[markers]'"
+"""How to install the optional C3D reader (ezc3d), said whenever it is missing."""
+READ_TIMEOUT_S = 120.0
+"""Longest a child process may take to read one C3D (s): a damaged file must not hang the command."""
+
+# Run by a fresh interpreter on the parent's sys.path: ezc3d's reading of argv[2], as plain
+# dicts, lists and arrays pickled to stdout (ezc3d's own objects do not pickle). Exit 3: no ezc3d.
+_CHILD = r"""
+import json, pickle, sys
+sys.path[:] = json.loads(sys.argv[1])
+from collections.abc import Mapping
+try:
+    import ezc3d
+except ImportError:
+    sys.exit(3)
+def plain(o):
+    if isinstance(o, Mapping):
+        return {k: plain(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [plain(v) for v in o]
+    return o
+try:
+    c = ezc3d.c3d(sys.argv[2], extract_forceplat_data=sys.argv[3] == "1")
+    out = ("ok", plain(c))
+except Exception as exc:
+    out = ("error", f"{type(exc).__name__}: {exc}")
+pickle.dump(out, sys.stdout.buffer, protocol=pickle.HIGHEST_PROTOCOL)
+"""
+
+
+def have_ezc3d() -> bool:
+    """Whether the optional ``ezc3d`` package can be imported (without importing it)."""
+    import importlib.util
+    import sys
+    if "ezc3d" in sys.modules:
+        return sys.modules["ezc3d"] is not None
+    try:
+        return importlib.util.find_spec("ezc3d") is not None
+    except (ImportError, ValueError):
+        return False
+
+
+def open_c3d(path, *, force_plates: bool = False) -> dict:
+    """ezc3d's reading of the C3D ``path`` done in a child process: a crash there is this file's error, not ours.
+
+    ezc3d is C++ and trusts the file: a damaged parameter section (e.g. one byte of a
+    parameter's dimension count changed) makes it read out of bounds and kill the
+    process with SIGSEGV. Read in a child, the crash ends the child only and becomes
+    an :class:`InputError` naming the file. The child costs a fresh interpreter
+    (about 0.1-0.2 s beyond reading in-process, measured on the two lab trials).
+
+    Parameters
+    ----------
+    path : str or path-like
+    force_plates : bool
+        ezc3d's ``extract_forceplat_data`` (each plate's force, moment and COP under ``data/platform``).
+
+    Returns
+    -------
+    dict
+        ``header``, ``parameters``, ``data`` as ezc3d gives them, as plain dicts, lists and arrays.
+
+    Raises
+    ------
+    InputError
+        ezc3d missing, no such file, a file ezc3d refuses, crashes on or takes longer than
+        :data:`READ_TIMEOUT_S` to read.
+    """
+    import json
+    import pickle
+    import signal
+    import subprocess
+    import sys
+    if not have_ezc3d():
+        raise InputError(f"reading C3D needs the ezc3d package; {MARKERS_EXTRA} (or export the trial to TRC)")
+    if not os.path.isfile(path):
+        raise InputError(f"cannot read trial file {path}: no such file; check the path")
+    argv = [sys.executable, "-c", _CHILD, json.dumps(sys.path), os.fspath(path), "1" if force_plates else "0"]
+    try:
+        done = subprocess.run(argv, capture_output=True, timeout=READ_TIMEOUT_S, stdin=subprocess.DEVNULL)
+    except subprocess.TimeoutExpired:
+        raise InputError(f"{path}: ezc3d took more than {READ_TIMEOUT_S:g} s to read it (a damaged file?); "
+                         "check the file or re-export it from the lab software") from None
+    if done.returncode == 3:
+        raise InputError(f"reading C3D needs the ezc3d package; {MARKERS_EXTRA} (or export the trial to TRC)")
+    if done.returncode < 0:
+        try:
+            how = signal.Signals(-done.returncode).name
+        except ValueError:
+            how = f"signal {-done.returncode}"
+        raise InputError(f"{path}: ezc3d crashed reading it ({how}): the file is damaged (e.g. its parameter "
+                         "section); check the file or re-export it from the lab software")
+    if done.returncode != 0 or not done.stdout:
+        last = (done.stderr.decode(errors="replace").strip().splitlines() or ["no message"])[-1]
+        raise InputError(f"{path}: not a readable C3D file (the reader stopped: {last}); check the file")
+    status, value = pickle.loads(done.stdout)  # our own child's output
+    if status != "ok":
+        raise InputError(f"{path}: not a readable C3D file ({value}); check the file")
+    return value
+
+
+def read_c3d_recording(path, *, isolated: bool = True) -> LabRecording:
     """Read a C3D trial into a :class:`LabRecording` (lab axes; m, N, s).
 
     Marker time 0 is the first stored frame; plate samples (ANALOG:RATE) are on
     the same clock. ezc3d's ``extract_forceplat_data`` gives each plate's force
     positive up when loaded: the reaction on the foot, i.e. the force ON the
     body. Points with a negative residual (C3D's "missing") are NaN.
+
+    With ``isolated`` (the default) ezc3d reads the file in a child process
+    (:func:`open_c3d`), so a damaged file that crashes ezc3d is an InputError;
+    ``isolated=False`` reads it in this process (faster by ~0.1 s, for files already trusted).
     """
+    if isolated:
+        c = open_c3d(path, force_plates=True)
+    else:
+        try:
+            import ezc3d
+        except ImportError:
+            raise InputError(f"reading C3D needs the ezc3d package; {MARKERS_EXTRA} (or export the trial to "
+                             "TRC)") from None
+        if not os.path.isfile(path):
+            raise InputError(f"cannot read trial file {path}: no such file; check the path")
+        try:
+            c = ezc3d.c3d(str(path), extract_forceplat_data=True)
+        except Exception as exc:  # ezc3d raises plain RuntimeError for bad files
+            raise InputError(f"{path}: not a readable C3D file ({exc}); check the file") from None
     try:
-        import ezc3d
-    except ImportError:
-        raise InputError("reading C3D needs the ezc3d package; pip install ezc3d (or export the trial to TRC)") from None
-    if not os.path.isfile(path):
-        raise InputError(f"cannot read trial file {path}: no such file; check the path")
-    try:
-        c = ezc3d.c3d(str(path), extract_forceplat_data=True)
-    except Exception as exc:  # ezc3d raises plain RuntimeError for bad files
-        raise InputError(f"{path}: not a readable C3D file ({exc}); check the file") from None
+        return _recording(c, path)
+    except (KeyError, IndexError, TypeError, ValueError) as exc:
+        if isinstance(exc, InputError):
+            raise
+        # ezc3d reads what it can of a damaged or cut-short file; a group or value is then missing.
+        raise InputError(f"{path}: the C3D file lacks what a trial needs ({type(exc).__name__}: {exc}); check "
+                         "the file or re-export it from the lab software") from None
+
+
+def _recording(c, path) -> LabRecording:
     par = c["parameters"]
     pt = par["POINT"]
     labels = [str(s).strip() for s in _value(pt, "LABELS")]

@@ -61,6 +61,9 @@ def read_marker_map(path) -> dict:
             data = json.load(fh)
     except OSError as exc:
         raise InputError(f"cannot read marker map {path}: {exc.strerror}; check the path") from None
+    except UnicodeDecodeError:
+        raise InputError(f"marker map {path} is not a text file (binary or not UTF-8); "
+                        'write a JSON object such as {"right_heel": "RHEE"}') from None
     except json.JSONDecodeError as exc:
         raise InputError(f"marker map {path} is not JSON ({exc.msg} at line {exc.lineno}); "
                         'write an object such as {"right_heel": "RHEE"}') from None
@@ -98,6 +101,13 @@ def choose_marker_set(labels, *, marker_map: dict | None = None) -> MarkerSet:
                 missing_role(f"{side}_{role}", present)
     if not any(f"{s}_psis" in chosen for s in ("right", "left")) and "sacrum" not in chosen:
         missing_role("right_psis", present, also="(or a sacrum marker as 'sacrum')")
+    by_label = {}
+    for role, label in chosen.items():
+        if label in by_label:
+            # Two roles on one marker make a segment of zero length (heel = toe: no foot angle at all).
+            raise InputError(f"{'--marker-map' if marker_map else 'the marker preset'} puts {by_label[label]} and "
+                            f"{role} on one marker {label!r}; give each role its own marker in the --marker-map")
+        by_label[label] = role
     return MarkerSet(labels=FrozenMap(chosen), preset=preset)
 
 

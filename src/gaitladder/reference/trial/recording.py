@@ -70,6 +70,16 @@ class LabRecording:
         (unit POINT:MOMENT_UNITS); reported, not used (their sign conventions vary by lab).
     up_hint : str or None
         The lab's up axis when the format fixes it (OpenSim: ``+y``).
+    start_s : float
+        The file's own time of the first marker frame, s (a TRC's ``Time`` column): the clock
+        a companion ground-reaction file is aligned by.
+    also_read : tuple of str
+        Other files the recording was read from (e.g. a GRF .mot beside a TRC).
+    plate_feet : FrozenMap of str to str
+        Plate name -> foot (``right``/``left``) when a file states it (OpenSim's ExternalLoads);
+        empty: each contact goes to the foot over its centre of pressure.
+    plate_feet_from : str
+        The file that states ``plate_feet``.
     """
 
     source: str
@@ -81,6 +91,10 @@ class LabRecording:
     stored_angles_deg: FrozenMap = field(default_factory=FrozenMap)
     stored_moments: FrozenMap = field(default_factory=FrozenMap)
     up_hint: str | None = None
+    start_s: float = 0.0
+    also_read: tuple = ()
+    plate_feet: FrozenMap = field(default_factory=FrozenMap)
+    plate_feet_from: str = ""
 
     @property
     def rate_hz(self) -> float:

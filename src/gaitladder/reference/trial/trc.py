@@ -7,7 +7,9 @@ import numpy as np
 
 from gaitladder.errors import InputError
 from gaitladder.frozen import FrozenMap
+from gaitladder.reference.trial.opensim_files import check_time
 from gaitladder.reference.trial.recording import LabRecording
+from gaitladder.reference.trial.text_files import read_text
 
 _LENGTH_M = {"mm": 0.001, "cm": 0.01, "m": 1.0}
 
@@ -16,8 +18,7 @@ def read_trc_recording(path) -> LabRecording:
     """A TRC file's markers (m, lab axes; empty cells NaN) as a :class:`LabRecording` without plates or events."""
     if not os.path.isfile(path):
         raise InputError(f"cannot read trial file {path}: no such file; check the path")
-    with open(path, encoding="utf-8-sig") as fh:
-        lines = fh.read().splitlines()
+    lines = read_text(path, what="a TRC file", fix="give a TRC text file (or a .c3d)").splitlines()
     if len(lines) < 6:
         raise InputError(f"{path}: too short for a TRC file (header of 5 lines, then data); check the file")
     keys, values = lines[1].split("\t"), lines[2].split("\t")
@@ -39,9 +40,10 @@ def read_trc_recording(path) -> LabRecording:
     data = np.asarray(rows)
     if data.shape[0] < 2:
         raise InputError(f"{path}: TRC file has fewer than 2 frames; give a walking trial")
+    check_time(data[:, 1], path)
     time = data[:, 1] - data[0, 1]
     markers = {n: data[:, 2 + 3 * k: 5 + 3 * k] * scale for k, n in enumerate(names)}
-    return LabRecording(source=str(path), time_s=time, markers_m=FrozenMap(markers))
+    return LabRecording(source=str(path), time_s=time, markers_m=FrozenMap(markers), start_s=float(data[0, 1]))
 
 
 def trc_text(recording: LabRecording) -> str:
