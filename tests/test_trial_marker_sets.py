@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gaitladder.errors import UserError
+from gaitladder.errors import InputError, UserError
 from gaitladder.reference.trial.joint_centres import hip_joint_centres, pelvis_frame
 from gaitladder.reference.trial.marker_sets import choose_marker_set
 
@@ -77,6 +77,9 @@ def test_axes_override_and_detection_agree():
     given, report = build_trial(rec, height_m=1.75, forward_axis="x", up_axis="+z")
     assert "given" in report.axes.source
     assert np.allclose(auto.columns["knee_flexion_deg"], given.columns["knee_flexion_deg"])
-    # the wrong walking direction mirrors the sagittal plane: hip flexion flips sign
-    mirrored, _ = build_trial(rec, height_m=1.75, mass_kg=70.0, forward_axis="-x", up_axis="+z", ignore_plates=True)
-    assert np.corrcoef(mirrored.columns["hip_flexion_deg"], auto.columns["hip_flexion_deg"])[0, 1] < -0.9
+    # the wrong walking direction would mirror the sagittal plane (hip flexion flipped): refused, naming the axis
+    with pytest.raises(InputError, match=r"--forward-axis -x: the pelvis travels -1.99 m .*give --forward-axis \+x"):
+        build_trial(rec, height_m=1.75, mass_kg=70.0, forward_axis="-x", up_axis="+z", ignore_plates=True)
+    # up and forward swapped: the pelvis is not above the feet along "up"
+    with pytest.raises(InputError, match=r"--up-axis \+x: .*give --up-axis \+z"):
+        build_trial(rec, height_m=1.75, forward_axis="+z", up_axis="+x")

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import os
 
+from gaitladder.cli.options import add_axis_options
 from gaitladder.cli.registry import EXIT_OK, Ui, add_out_argument, bounded, subcommand
 from gaitladder.errors import InputError
 from gaitladder.storage import limits
@@ -23,10 +24,9 @@ def _markers_arguments(p):
     p.add_argument("--cutoff", type=bounded(limits.CUTOFF_HZ, option="--cutoff"), default=6.0, metavar="HZ",
                    help=f"cut-off of the zero-lag 4th-order Butterworth low-pass, Hz, {limits.CUTOFF_HZ.text()} "
                         "(default Winter's 6)")
-    p.add_argument("--forward-axis", metavar="AXIS",
-                   help="TRC/C3D: the lab axis pointing in the walking direction, e.g. +x (default: the reader's)")
-    p.add_argument("--up-axis", metavar="AXIS", help="TRC/C3D: the lab axis pointing up, e.g. +y for TRC, +z for "
-                                                     "C3D (default: the reader's)")
+    add_axis_options(p, forward_help="TRC/C3D: the lab axis pointing in the walking direction, e.g. +x or -x "
+                                     "(default: the reader's)",
+                     up_help="TRC/C3D: the lab axis pointing up, e.g. +y for TRC, +z for C3D (default: the reader's)")
     add_out_argument(p, kind="file", help="output gait table CSV (the --reference format of 'fit')")
 
 

@@ -9,6 +9,7 @@ that part. The subject (``--mass``/``--height``), ``--timing``, ``--model`` and
 from __future__ import annotations
 
 import argparse
+import re
 
 from gaitladder.cli.registry import (DEFAULT_NODES, add_subject_arguments, add_timing_argument, bounded, node_count,
                                      stride_seconds)
@@ -81,3 +82,40 @@ def add_fit_options(p: argparse.ArgumentParser, *, starts_default: int) -> None:
                    help="progressive: later tracking errors weigh more (the paper's suggestion)")
     add_reference_options(p)
     add_subject_arguments(p)
+
+
+AXIS_OPTIONS = ("--forward-axis", "--up-axis")
+_NEGATIVE_AXIS = re.compile(r"-[xyzXYZ]")
+
+
+def add_axis_options(p: argparse.ArgumentParser, *, forward_help: str, up_help: str) -> None:
+    """``--forward-axis AXIS`` and ``--up-axis AXIS`` (``+x``, ``-y``...), taking ``-x`` as a value, as documented.
+
+    argparse reads a value that starts with ``-`` and is not a number as the next
+    option, so ``--forward-axis -x`` would be refused with "expected one argument";
+    the parser of the command is given such a pair as ``--forward-axis=-x``.
+    """
+    p.add_argument("--forward-axis", metavar="AXIS", help=forward_help)
+    p.add_argument("--up-axis", metavar="AXIS", help=up_help)
+    parse = p.parse_known_args
+
+    def parse_known_args(args=None, namespace=None):
+        return parse(None if args is None else joined_axis_values(list(args)), namespace)
+
+    p.parse_known_args = parse_known_args
+
+
+def joined_axis_values(argv: list[str]) -> list[str]:
+    """``argv`` with each ``--forward-axis -x`` / ``--up-axis -z`` pair as one ``--forward-axis=-x`` (not after ``--``)."""
+    out, i = [], 0
+    while i < len(argv):
+        a = argv[i]
+        if a == "--":
+            return out + argv[i:]
+        if a in AXIS_OPTIONS and i + 1 < len(argv) and _NEGATIVE_AXIS.fullmatch(str(argv[i + 1])):
+            out.append(f"{a}={argv[i + 1]}")
+            i += 2
+        else:
+            out.append(a)
+            i += 1
+    return out

@@ -12,6 +12,7 @@ from gaitladder.frozen import FrozenMap
 from gaitladder.reference.trial import angles as ang
 from gaitladder.reference.trial import events as ev
 from gaitladder.reference.trial.axes import LabAxes, detect_axes
+from gaitladder.reference.gait_table import _column_range
 from gaitladder.reference.trial.format import GaitTrial
 from gaitladder.reference.trial.lowpass import zero_lag_lowpass
 from gaitladder.reference.trial.moments import NOTE as moments_note
@@ -19,6 +20,7 @@ from gaitladder.reference.trial.moments import leg_moments_nm
 from gaitladder.reference.trial.joint_centres import hip_joint_centres, mid_point
 from gaitladder.reference.trial.marker_sets import choose_marker_set
 from gaitladder.reference.trial.recording import SIDES, LabRecording
+from gaitladder.storage import limits
 
 MAX_GAP_S = 0.1
 """Longest marker gap (s) filled by cubic spline; longer gaps are an error."""
@@ -254,10 +256,42 @@ def _first_between(events, side, kind, a, b):
     return float("nan")
 
 
+def _covers(time_s, stride_s, path, what):
+    """InputError unless the samples ``time_s`` (s) span the stride ``stride_s`` (s): nothing is extrapolated."""
+    if time_s[0] > stride_s[0] + 1e-6 or time_s[-1] < stride_s[1] - 1e-6:
+        raise InputError(f"{path}: the {what} cover {time_s[0]:.3f}-{time_s[-1]:.3f} s, not the stride "
+                        f"{stride_s[0]:.3f}-{stride_s[1]:.3f} s (a file cut short?); give files that cover the "
+                        "whole stride, or another --stride")
+
+
+def _check_written(cols, pct, source):
+    """InputError for a column value the gait-table reader would refuse: every angle finite, every value in
+    the plausible range of its column (:mod:`gaitladder.storage.limits`, as ``load_gait_table`` checks it)."""
+    for name, v in cols.items():
+        bound = _column_range(name)
+        if name.endswith("_deg") and not np.all(np.isfinite(v)):
+            at = pct[~np.isfinite(v)][0]
+            raise InputError(f"{source}: {name} is not a number at {at:g} % of the stride (missing or NaN values "
+                            "in the input); check the file")
+        if bound is None:
+            continue
+        out = np.isfinite(v) & ((v < bound.low) | (v > bound.high))
+        if out.any():
+            k = int(np.argmax(np.where(out, np.abs(v), -np.inf)))
+            raise InputError(f"{source}: {name} reaches {v[k]:.6g} {bound.unit} at {pct[k]:g} % of the stride, "
+                            f"outside the plausible {bound.label} range {bound.text()}; check the input (markers, "
+                            "lab axes --forward-axis/--up-axis, plate scaling, units)")
+
+
 def _assemble(*, kin, events, side, stride, grf_by_side, mass, height, sources, notes, moments_by_side=None,
               mass_from="", height_from=""):
-    """The GaitTrial over ``stride`` (s) from per-frame kinematics, events and per-foot GRF/COP."""
+    """The GaitTrial over ``stride`` (s) from per-frame kinematics, events and per-foot GRF/COP.
+
+    The kinematics must cover the stride (:func:`_covers`): a spline past its last sample
+    is a guess (a stride past the end of a cut-short file once gave a hip at 4,620 deg).
+    """
     t0, t1 = stride
+    _covers(kin.time_s, stride, sources[0], "kinematics (marker frames or IK rows)")
     duration = t1 - t0
     pct = np.arange(0.0, 100.0 + 1e-9, STEP_PCT)
     tq = t0 + pct / 100.0 * duration
@@ -286,6 +320,7 @@ def _assemble(*, kin, events, side, stride, grf_by_side, mass, height, sources, 
     if kin.pelvis_fwd_m is not None:
         a, b = np.interp([t0, t1], kin.time_s, kin.pelvis_fwd_m)
         speed = float((b - a) / duration)
+    _check_written(cols, pct, sources[0])
     pct_of = lambda x: 100.0 * (x - t0) / duration  # noqa: E731
     return GaitTrial(
         percent_stride=pct, columns=FrozenMap(cols), stride_time_s=float(duration),
@@ -308,10 +343,19 @@ def _subject(recording_subject, mass_kg, height_m):
         height, h_from = float(height_m), "given (--height)"
     elif "height_m" in recording_subject:
         height, h_from = recording_subject["height_m"], f"{recording_subject['from']}"
-    for v, name, lo, hi, unit in ((mass, "mass", 20, 250, "kg"), (height, "height", 0.8, 2.5, "m")):
-        if v is not None and not lo <= v <= hi:
-            raise InputError(f"body {name} {v:g} {unit} is implausible; give --{name} in {unit} ({lo}-{hi})")
+    for value, said, bound, option in ((mass, m_from, limits.BODY_MASS_KG, "--mass KG"),
+                                       (height, h_from, limits.BODY_HEIGHT_M, "--height M")):
+        _check_subject(value, said, bound, f"give {option} in that range" if said.startswith("given")
+                       else f"check the file, or give {option}")
     return mass, m_from, height, h_from
+
+
+def _check_subject(value, said, bound, fix):
+    """InputError for a mass or height outside its plausible range (the one ``--mass``/``--height`` of every
+    command obey), saying where the value came from (given, the file, the plates' estimate) and ``fix``."""
+    if value is not None and not bound.contains(value):
+        raise InputError(f"{bound.label} {value:g} {bound.unit}, {' '.join(said.split())}, is outside the plausible "
+                        f"range {bound.text()}; {fix}")
 
 
 def _check_side_stride(side, stride):
@@ -358,6 +402,7 @@ def build_trial(recording: LabRecording, *, side: str = "right", stride: int = 1
         One line naming the problem and the fix.
     """
     _check_side_stride(side, stride)
+    limits.CUTOFF_HZ.check(cutoff_hz, where="--cutoff: ")
     rec = recording.without(events=ignore_events, plates=ignore_plates)
     notes = []
     mset = choose_marker_set(list(rec.markers_m), marker_map=marker_map)
@@ -374,10 +419,13 @@ def build_trial(recording: LabRecording, *, side: str = "right", stride: int = 1
         if not contacts:
             raise InputError(f"{rec.source}: the force plates never load above {ev.CONTACT_THRESHOLD_N:g} N; check "
                             "the plate channels and zeroing in the lab software")
-        feet = {s: 0.5 * (filt[mset[f"{s}_heel"]] + filt[mset[f"{s}_toe"]]) for s in SIDES}
-        horizontal = np.array([[1.0 if i == j else 0.0 for j in range(3)] for i in range(3) if i != up_index]).T
-        contacts = ev.assign_contacts(contacts, {p.name: p for p in rec.plates}, feet, rec.time_s,
-                                      horizontal=horizontal)
+        if rec.plate_feet:  # the file says which force acts on which foot (OpenSim's ExternalLoads)
+            contacts = _contacts_from_external_loads(contacts, rec.plate_feet, rec.plate_feet_from)
+        else:
+            feet = {s: 0.5 * (filt[mset[f"{s}_heel"]] + filt[mset[f"{s}_toe"]]) for s in SIDES}
+            horizontal = np.array([[1.0 if i == j else 0.0 for j in range(3)] for i in range(3) if i != up_index]).T
+            contacts = ev.assign_contacts(contacts, {p.name: p for p in rec.plates}, feet, rec.time_s,
+                                          horizontal=horizontal)
         floors = sorted({c.floor_n for c in contacts if c.floor_n > ev.CONTACT_THRESHOLD_N})
         if floors:
             notes.append(f"plate data are zeroed below {floors[0]:.0f} N: the {ev.CONTACT_THRESHOLD_N:g} N "
@@ -399,11 +447,15 @@ def build_trial(recording: LabRecording, *, side: str = "right", stride: int = 1
         if not contacts:
             notes.append("no EVENT group and no force plates: gait events from the markers (Zeni et al. 2008)")
     stride_s = _stride(events, side, stride, rec.source)
+    _covers(rec.time_s, stride_s, rec.source, "marker frames")
+    for p in rec.plates:  # a plate that stops early would read as swing (zero force) past its end
+        _covers(p.time_s, stride_s, rec.also_read[0] if rec.also_read else rec.source, f"{p.name} samples")
     kin = _marker_kinematics(rec, filt, mset, axes, hip_method, events, notes)
     mass, m_from, height, h_from = _subject(rec.subject, mass_kg, height_m)
     plates = {p.name: p for p in rec.plates}
     if mass is None and contacts:
         mass, m_from = _mass_from_plates(plates, contacts, events, axes, stride_s)
+        _check_subject(mass, m_from, limits.BODY_MASS_KG, "check the plates' scaling (N), or give --mass KG")
     if mass is None:
         raise InputError(f"{rec.source}: no body mass in the file and the plates do not cover a whole step of both "
                         "feet; give --mass KG")
@@ -429,7 +481,7 @@ def build_trial(recording: LabRecording, *, side: str = "right", stride: int = 1
                  f"thorax; hip flexion = thigh - pelvis; hip centres by {hip_method}, knee/ankle centres at the "
                  "epicondyles'/malleoli's mid-points")
     trial = _assemble(kin=kin, events=events, side=side, stride=stride_s, grf_by_side=grf, mass=mass,
-                      height=height, sources=[rec.source], notes=notes, moments_by_side=moments, mass_from=m_from,
+                      height=height, sources=[rec.source, *rec.also_read], notes=notes, moments_by_side=moments, mass_from=m_from,
                       height_from=h_from)
     report = TrialReport(events=tuple(events), stride_s=stride_s,
                          single_support_s=_single_support(events, side, stride_s), contacts=tuple(contacts),
@@ -505,16 +557,18 @@ def build_trial_from_opensim(*, ik_path, id_path=None, grf_path=None, external_l
             contacts = ev.assign_contacts_by_kinematics(contacts, reach, t)
     events = ev.merge_events(ev.contact_events(contacts), kinematic)
     stride_s = _stride(events, side, stride, ik_path)
+    _covers(t, stride_s, ik_path, "IK rows")
     moments = None
     if id_path is not None:
         sources.append(str(id_path))
         tm, mom = osf.read_id(id_path)
-        _covers(tm, stride_s, id_path, "inverse-dynamics")
+        _covers(tm, stride_s, id_path, "inverse-dynamics rows")
         moments = {s: {col: (tm, sign * mom[osf.side_name(c, s)]) for col, (c, sign) in osf.MOMENTS.items()}
                    for s in SIDES}
     mass, m_from, height, h_from = _subject({}, mass_kg, height_m)
     if mass is None and contacts:
         mass, m_from = _mass_from_plates(plates, contacts, events, OPENSIM_AXES, stride_s)
+        _check_subject(mass, m_from, limits.BODY_MASS_KG, "check the forces' scaling (N), or give --mass KG")
     if mass is None:
         raise InputError(f"{ik_path}: OpenSim files do not state the body mass; give --mass KG")
     if height is None:
@@ -522,7 +576,7 @@ def build_trial_from_opensim(*, ik_path, id_path=None, grf_path=None, external_l
     grf = None
     if plates:
         p0 = next(iter(plates.values()))
-        _covers(p0.time_s, stride_s, grf_path, "ground-reaction")
+        _covers(p0.time_s, stride_s, grf_path, "ground-reaction rows")
         tq = stride_s[0] + np.arange(0.0, 100.0 + 1e-9, STEP_PCT) / 100.0 * (stride_s[1] - stride_s[0])
         grf = {s: _foot_grf(plates, contacts, events, s, tq, OPENSIM_AXES) + (0.0,) for s in SIDES}
         notes.append("cop_origin = OpenSim's ground origin (x = 0 m)")
@@ -537,12 +591,6 @@ def build_trial_from_opensim(*, ik_path, id_path=None, grf_path=None, external_l
                          mass_from=f"{mass:.2f} kg, {m_from}", height_from=f"{height:.3f} m, {h_from}",
                          axes=OPENSIM_AXES, marker_preset="none (OpenSim IK coordinates)", notes=tuple(notes))
     return trial, report
-
-
-def _covers(time_s, stride_s, path, what):
-    if time_s[0] > stride_s[0] + 1e-6 or time_s[-1] < stride_s[1] - 1e-6:
-        raise InputError(f"{path}: the {what} file covers {time_s[0]:.3f}-{time_s[-1]:.3f} s, not the stride "
-                        f"{stride_s[0]:.3f}-{stride_s[1]:.3f} s; give a file that covers the whole stride")
 
 
 def _contacts_from_external_loads(contacts, mapping, path):
