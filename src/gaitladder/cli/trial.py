@@ -70,22 +70,27 @@ def _check_plot(args, out):
 
 
 def _build(args):
+    from gaitladder.reference.trial.marker_sets import read_marker_map
+    marker_map = read_marker_map(args.marker_map) if args.marker_map else None
+    reading = None
+    if args.file is not None and args.file.lower().endswith(".c3d"):
+        # The C3D is read in a child process (a crash of ezc3d is the file's error): started before the
+        # imports below (scipy, ~0.6 s), so the two overlap.
+        from gaitladder.reference.trial.c3d import start_reading_c3d
+        reading = start_reading_c3d(args.file)
     from gaitladder.reference.trial.build import build_trial, build_trial_from_opensim
     if args.ik:
         return build_trial_from_opensim(ik_path=args.ik, id_path=args.id, grf_path=args.grf,
                                         external_loads_path=args.external_loads, side=args.side,
                                         stride=args.stride, mass_kg=args.mass, height_m=args.height)
-    from gaitladder.reference.trial.marker_sets import read_marker_map
-    if args.file.lower().endswith(".c3d"):
-        from gaitladder.reference.trial.c3d import read_c3d_recording
-        recording = read_c3d_recording(args.file)
+    if reading is not None:
+        recording = reading()
     else:
         from gaitladder.reference.trial.trc import read_trc_recording
         recording = read_trc_recording(args.file)
         if args.grf:
             from gaitladder.reference.trial.opensim_files import with_opensim_forces
             recording = with_opensim_forces(recording, args.grf, args.external_loads)
-    marker_map = read_marker_map(args.marker_map) if args.marker_map else None
     return build_trial(recording, side=args.side, stride=args.stride, mass_kg=args.mass, height_m=args.height,
                        marker_map=marker_map, forward_axis=args.forward_axis, up_axis=args.up_axis,
                        cutoff_hz=args.cutoff, ignore_events=args.ignore_events, ignore_plates=args.ignore_plates)

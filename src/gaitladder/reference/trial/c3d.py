@@ -71,8 +71,9 @@ def open_c3d(path, *, force_plates: bool = False) -> dict:
     ezc3d is C++ and trusts the file: a damaged parameter section (e.g. one byte of a
     parameter's dimension count changed) makes it read out of bounds and kill the
     process with SIGSEGV. Read in a child, the crash ends the child only and becomes
-    an :class:`InputError` naming the file. The child costs a fresh interpreter
-    (about 0.1-0.2 s beyond reading in-process, measured on the two lab trials).
+    an :class:`InputError` naming the file. The child is a fresh interpreter (not a
+    fork, which is unsafe in a threaded caller); it costs about 0.1-0.2 s beyond reading
+    in-process, less when started early (:func:`start_reading_c3d`).
 
     Parameters
     ----------
@@ -91,37 +92,72 @@ def open_c3d(path, *, force_plates: bool = False) -> dict:
         ezc3d missing, no such file, a file ezc3d refuses, crashes on or takes longer than
         :data:`READ_TIMEOUT_S` to read.
     """
+    return _collect(_spawn(path, force_plates), path)
+
+
+def _missing_ezc3d() -> InputError:
+    return InputError(f"reading C3D needs the ezc3d package; {MARKERS_EXTRA} (or export the trial to TRC)")
+
+
+def _spawn(path, force_plates):
+    """The child process reading ``path`` (:data:`_CHILD`), started; InputError before starting it if it cannot work."""
     import json
-    import pickle
-    import signal
     import subprocess
     import sys
     if not have_ezc3d():
-        raise InputError(f"reading C3D needs the ezc3d package; {MARKERS_EXTRA} (or export the trial to TRC)")
+        raise _missing_ezc3d()
     if not os.path.isfile(path):
         raise InputError(f"cannot read trial file {path}: no such file; check the path")
     argv = [sys.executable, "-c", _CHILD, json.dumps(sys.path), os.fspath(path), "1" if force_plates else "0"]
+    return subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+
+
+def _collect(child, path) -> dict:
+    """The child's result (:func:`open_c3d`), waiting for it; InputError for its crash, refusal or time-out."""
+    import pickle
+    import signal
+    import subprocess
     try:
-        done = subprocess.run(argv, capture_output=True, timeout=READ_TIMEOUT_S, stdin=subprocess.DEVNULL)
+        out, err = child.communicate(timeout=READ_TIMEOUT_S)
     except subprocess.TimeoutExpired:
+        child.kill()
+        child.communicate()
         raise InputError(f"{path}: ezc3d took more than {READ_TIMEOUT_S:g} s to read it (a damaged file?); "
                          "check the file or re-export it from the lab software") from None
-    if done.returncode == 3:
-        raise InputError(f"reading C3D needs the ezc3d package; {MARKERS_EXTRA} (or export the trial to TRC)")
-    if done.returncode < 0:
+    except BaseException:  # e.g. an interrupt: the child must not outlive the read
+        child.kill()
+        child.wait()
+        raise
+    if child.returncode == 3:
+        raise _missing_ezc3d()
+    if child.returncode < 0:
         try:
-            how = signal.Signals(-done.returncode).name
+            how = signal.Signals(-child.returncode).name
         except ValueError:
-            how = f"signal {-done.returncode}"
+            how = f"signal {-child.returncode}"
         raise InputError(f"{path}: ezc3d crashed reading it ({how}): the file is damaged (e.g. its parameter "
                          "section); check the file or re-export it from the lab software")
-    if done.returncode != 0 or not done.stdout:
-        last = (done.stderr.decode(errors="replace").strip().splitlines() or ["no message"])[-1]
+    if child.returncode != 0 or not out:
+        last = (err.decode(errors="replace").strip().splitlines() or ["no message"])[-1]
         raise InputError(f"{path}: not a readable C3D file (the reader stopped: {last}); check the file")
-    status, value = pickle.loads(done.stdout)  # our own child's output
+    status, value = pickle.loads(out)  # our own child's output
     if status != "ok":
         raise InputError(f"{path}: not a readable C3D file ({value}); check the file")
     return value
+
+
+def start_reading_c3d(path):
+    """Start reading the C3D trial ``path`` in a child process (:func:`open_c3d`); returns a function that waits
+    for it and gives the :class:`LabRecording` (so the caller can import or compute meanwhile).
+
+    Raises
+    ------
+    InputError
+        At once when ezc3d is missing or there is no such file; from the returned function, as
+        :func:`read_c3d_recording`.
+    """
+    child = _spawn(path, True)
+    return lambda: _checked_recording(_collect(child, path), path)
 
 
 def read_c3d_recording(path, *, isolated: bool = True) -> LabRecording:
@@ -137,24 +173,27 @@ def read_c3d_recording(path, *, isolated: bool = True) -> LabRecording:
     ``isolated=False`` reads it in this process (faster by ~0.1 s, for files already trusted).
     """
     if isolated:
-        c = open_c3d(path, force_plates=True)
-    else:
-        try:
-            import ezc3d
-        except ImportError:
-            raise InputError(f"reading C3D needs the ezc3d package; {MARKERS_EXTRA} (or export the trial to "
-                             "TRC)") from None
-        if not os.path.isfile(path):
-            raise InputError(f"cannot read trial file {path}: no such file; check the path")
-        try:
-            c = ezc3d.c3d(str(path), extract_forceplat_data=True)
-        except Exception as exc:  # ezc3d raises plain RuntimeError for bad files
-            raise InputError(f"{path}: not a readable C3D file ({exc}); check the file") from None
+        return start_reading_c3d(path)()
+    try:
+        import ezc3d
+    except ImportError:
+        raise _missing_ezc3d() from None
+    if not os.path.isfile(path):
+        raise InputError(f"cannot read trial file {path}: no such file; check the path")
+    try:
+        c = ezc3d.c3d(str(path), extract_forceplat_data=True)
+    except Exception as exc:  # ezc3d raises plain RuntimeError for bad files
+        raise InputError(f"{path}: not a readable C3D file ({exc}); check the file") from None
+    return _checked_recording(c, path)
+
+
+def _checked_recording(c, path) -> LabRecording:
+    """:func:`_recording`, a file without what a trial needs being an InputError."""
     try:
         return _recording(c, path)
+    except InputError:
+        raise
     except (KeyError, IndexError, TypeError, ValueError) as exc:
-        if isinstance(exc, InputError):
-            raise
         # ezc3d reads what it can of a damaged or cut-short file; a group or value is then missing.
         raise InputError(f"{path}: the C3D file lacks what a trial needs ({type(exc).__name__}: {exc}); check "
                          "the file or re-export it from the lab software") from None
