@@ -55,7 +55,8 @@ def test_an_ik_shorter_than_a_stride_is_refused(tmp_path, capsys):
     end = text.index("endheader")
     paths["ik.mot"].write_text("\n".join(text[:end + 2 + 150]) + "\n")  # 1.5 s of a 2.3 s record
     _bad(["trial", "--ik", str(paths["ik.mot"]), "--grf", str(paths["grf.mot"]), "--height", "1.8",
-          "--out", str(tmp_path / "t.csv")], tmp_path / "t.csv", capsys, "the IK rows cover 0.000-1.490 s, not the stride")
+          "--out", str(tmp_path / "t.csv")], tmp_path / "t.csv", capsys,
+         "the IK rows cover 0.000-1.490 s, not the stride")
 
 
 def test_an_angle_outside_the_plausible_range_is_not_written(tmp_path, capsys):

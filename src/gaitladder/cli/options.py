@@ -106,7 +106,8 @@ def add_axis_options(p: argparse.ArgumentParser, *, forward_help: str, up_help: 
 
 
 def joined_axis_values(argv: list[str]) -> list[str]:
-    """``argv`` with each ``--forward-axis -x`` / ``--up-axis -z`` pair as one ``--forward-axis=-x`` (not after ``--``)."""
+    """``argv`` with each ``--forward-axis -x`` / ``--up-axis -z`` pair joined as ``--forward-axis=-x`` (not after
+    ``--``)."""
     out, i = [], 0
     while i < len(argv):
         a = argv[i]

@@ -481,7 +481,8 @@ def build_trial(recording: LabRecording, *, side: str = "right", stride: int = 1
                  f"thorax; hip flexion = thigh - pelvis; hip centres by {hip_method}, knee/ankle centres at the "
                  "epicondyles'/malleoli's mid-points")
     trial = _assemble(kin=kin, events=events, side=side, stride=stride_s, grf_by_side=grf, mass=mass,
-                      height=height, sources=[rec.source, *rec.also_read], notes=notes, moments_by_side=moments, mass_from=m_from,
+                      height=height, sources=[rec.source, *rec.also_read], notes=notes, moments_by_side=moments,
+                      mass_from=m_from,
                       height_from=h_from)
     report = TrialReport(events=tuple(events), stride_s=stride_s,
                          single_support_s=_single_support(events, side, stride_s), contacts=tuple(contacts),
