@@ -96,12 +96,16 @@ def test_resimulation_check_flags_a_coarse_mesh():
 
 
 def test_moment_pull_keeps_moments_near_winter():
-    """Without the pull the problem is ill-posed: huge ankle moments track the kinematics slightly better."""
+    """Without the pull the problem is ill-posed: huge ankle moments track the kinematics slightly better.
+
+    The COP held under the foot bounds the flat foot's ankle moment by F_y times the heel-MTP lever, so the free
+    fit's is ~98 N*m RMS off Winter's (467 before the ground rows), still four times the pulled fit's."""
     m = _model(3)
     ref = model_reference(m)
     free = fit(m, ref, options=FitOptions(starts=1, moment_weight=0.0))
     pulled = fit(m, ref, options=FitOptions(starts=1, moment_weight=1.0))
-    assert free.moment_rms_nm["stance_ankle"] > 100.0
+    assert free.moment_rms_nm["stance_ankle"] > 4 * pulled.moment_rms_nm["stance_ankle"]
+    assert free.moment_rms_nm["stance_ankle"] > 75.0
     assert pulled.moment_rms_nm["stance_ankle"] < 25.0
     assert free.cost <= pulled.cost
 

@@ -119,28 +119,36 @@ def resimulate(model, *, moments, guess, duration_s: float, phase_held: str | No
                                              _state_at(model, guess, 0, phase_held)),))
     rate = growth_rate_per_s(model, moments=moments, guess=guess, phase_held=phase_held)
     n0 = 2 if not math.isfinite(rate) or rate <= 0 else math.ceil(rate * duration_s / math.log(SEGMENT_AMPLIFICATION))
-    edges = list(np.linspace(0.0, duration_s, max(2, min(n0, MAX_SEGMENTS)) + 1))
+    starts = _valid_points(guess, phase_held)
+    first = sorted({int(starts[np.argmin(np.abs(guess.t_s[starts] - t))])
+                    for t in np.linspace(0.0, duration_s, max(2, min(n0, MAX_SEGMENTS)) + 1)[:-1]} | {0})
+    # Segments run between the fit's points (by index, so that halving always shrinks one); the last to the end.
+    work = [(i, j) for i, j in zip(first, first[1:] + [None])]
     pieces, failed = {}, None
-    work = [(edges[i], edges[i + 1]) for i in range(len(edges) - 1)]
     while work:
-        a, b = work.pop(0)
-        i = _point_index(guess, a, phase_held)
-        a_s = float(guess.t_s[i])
-        sim = _segment(model, moments, guess, i, b, duration_s, phase_held)
-        d, t_at = _deviation(sim, guess, a_s, b)
-        if d > tolerance_deg and b - a_s > 2 * MIN_SEGMENT_S and len(pieces) + len(work) + 2 <= MAX_SEGMENTS:
-            mid = 0.5 * (a_s + b)
-            work[:0] = [(a_s, mid), (mid, b)]
+        i, j = work.pop(0)
+        end_s = duration_s if j is None else float(guess.t_s[j])
+        sim = simulate(model, moments=moments, initial=_state_at(model, guess, i, phase_held), duration_s=duration_s,
+                       phase=phase_held, start_s=float(guess.t_s[i]), stop_s=end_s,
+                       start_phase=_phase_at(model, guess, float(guess.t_s[i]), phase_held))
+        d, t_at = _deviation(sim, guess, float(guess.t_s[i]), end_s)
+        inner = [k for k in starts if i < k < (len(guess.t_s) if j is None else j)]
+        if (d > tolerance_deg and inner and end_s - guess.t_s[i] > 2 * MIN_SEGMENT_S
+                and len(pieces) + len(work) + 2 <= MAX_SEGMENTS):
+            mid = 0.5 * (guess.t_s[i] + end_s)
+            k = min(inner, key=lambda k: abs(guess.t_s[k] - mid))
+            work[:0] = [(i, k), (k, j)]
             continue
         if not sim.success and failed is None:
-            failed = f"segment from {a_s:.3f} s: {sim.message}"
-        pieces[a_s] = (sim, d, t_at, (a_s, _phase_at(model, guess, a_s, phase_held), _state_at(model, guess, i,
-                                                                                              phase_held)))
-    starts = tuple(sorted(pieces))
-    worst = max(starts, key=lambda s: pieces[s][1])
-    joined = concatenate([pieces[s][0] for s in starts])
-    return Resimulation(joined, pieces[worst][1], pieces[worst][2], "multiple shooting", starts, dev, rate, failed,
-                        segment_states=tuple(pieces[s][3] for s in starts))
+            failed = f"segment from {guess.t_s[i]:.3f} s: {sim.message}"
+        t0 = float(guess.t_s[i])
+        pieces[t0] = (sim, d, t_at, (t0, _phase_at(model, guess, t0, phase_held), _state_at(model, guess, i,
+                                                                                            phase_held)))
+    order = tuple(sorted(pieces))
+    worst = max(order, key=lambda s: pieces[s][1])
+    joined = concatenate([pieces[s][0] for s in order])
+    return Resimulation(joined, pieces[worst][1], pieces[worst][2], "multiple shooting", order, dev, rate, failed,
+                        segment_states=tuple(pieces[s][3] for s in order))
 
 
 def resimulate_segments(model, *, moments, segment_states, duration_s: float, phase_held: str | None):
@@ -156,14 +164,6 @@ def resimulate_segments(model, *, moments, segment_states, duration_s: float, ph
     return concatenate(runs)
 
 
-def _segment(model, moments, guess, i, end_s, duration_s, phase_held):
-    """The simulation from the fit's point ``i`` to ``end_s`` (s)."""
-    t0 = float(guess.t_s[i])
-    phase = _phase_at(model, guess, t0, phase_held)
-    return simulate(model, moments=moments, initial=_state_at(model, guess, i, phase_held), duration_s=duration_s,
-                    phase=phase_held, start_s=t0, stop_s=end_s, start_phase=phase)
-
-
 def _phase_at(model, guess, t_s: float, phase_held):
     if phase_held:
         return phase_held
@@ -172,13 +172,16 @@ def _phase_at(model, guess, t_s: float, phase_held):
     return phases[min(k, len(phases) - 1)]
 
 
-def _point_index(guess, t_s: float, phase_held) -> int:
-    """The fit's point nearest ``t_s`` (s), not at a switch (a switch point's state belongs to both phases)."""
-    order = np.argsort(np.abs(guess.t_s - t_s))
-    for i in order:
-        if phase_held or all(abs(guess.t_s[i] - ts) > 1e-9 for ts in guess.switch_times_s):
-            return int(i)
-    return int(order[0])
+def _valid_points(guess, phase_held) -> np.ndarray:
+    """Indices of the fit's points a segment may start at: all but a switch point (whose state is both phases')
+    and the last."""
+    t = guess.t_s
+    ok = np.ones(t.size, dtype=bool)
+    ok[-1] = False
+    if not phase_held:
+        for ts in guess.switch_times_s:
+            ok &= np.abs(t - ts) > 1e-9
+    return np.flatnonzero(ok)
 
 
 def _state_at(model, guess, i: int, phase_held) -> InitialState:
