@@ -208,6 +208,19 @@ class _Interrupts:
 
 # --------------------------------------------------------------------------- errors
 
+OPTIONAL_MODULES = {"ezc3d": ("markers", "ezc3d (C3D files)"), "distributed": ("cohort", "Dask"),
+                    "dask": ("cohort", "Dask"), "mujoco": ("mujoco", "MuJoCo"), "opensim": ("opensim", "OpenSim")}
+"""Top-level module of an optional dependency -> (the extra of gaitladder that installs it, what it is)."""
+
+
+def missing_extra(exc: BaseException) -> tuple[str, str] | None:
+    """(extra, what) when ``exc`` is the import of an optional dependency that is not installed, else None."""
+    if not isinstance(exc, ImportError):
+        return None
+    name = (getattr(exc, "name", None) or "").split(".")[0]
+    return OPTIONAL_MODULES.get(name)
+
+
 def _user_paths(args) -> list[Path]:
     return [Path(os.path.abspath(v)) for k, v in vars(args).items()
             if isinstance(v, str) and k != "command" and v and not v.startswith("-")]
@@ -287,6 +300,14 @@ def _run(args, ui: Ui) -> int:
         if not _on_user_path(exc, args):
             return _report_bug(exc, args.command)
         print(f"{PROG}: error: {_one_line(exc, args.command)}", file=sys.stderr)
+        return EXIT_USAGE
+    except ImportError as exc:
+        needed = missing_extra(exc)
+        if needed is None:  # a module gaitladder itself requires, or an import that broke: a bug
+            return _report_bug(exc, args.command)
+        extra, what = needed
+        print(f"{PROG}: error: the {args.command} command needs {what}, which is not installed; "
+              f"pip install 'gaitladder[{extra}]'", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:  # a "raise" command that did not catch it, or no handler (not the main thread)
         print(f"{PROG}: stopped by an interrupt; no output was half-written", file=sys.stderr)

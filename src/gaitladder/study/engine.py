@@ -18,14 +18,20 @@ background loads (3.6 and 4.0) that differ by more than that gap.
 from __future__ import annotations
 
 import contextlib
+import json
 import logging
 import os
 from pathlib import Path
+import time
 
 from gaitladder.errors import UserError
 
 CONNECT_TIMEOUT_S = 5.0
 """How long to try to reach an existing scheduler before giving up, s (the CLI must fail within 10 s)."""
+
+WORKERS_PER_CPU = 4
+"""At most this many local worker processes per CPU: more only compete for the cores and memory (each worker
+holds its own derived models), and --workers 1000 once started hundreds of processes on a 2-core machine."""
 
 
 def default_workers() -> int:
@@ -34,6 +40,20 @@ def default_workers() -> int:
         return len(os.sched_getaffinity(0))
     except AttributeError:  # not Linux
         return os.cpu_count() or 1
+
+
+def max_workers() -> int:
+    """The most local worker processes :func:`dask_executor` starts: :data:`WORKERS_PER_CPU` per available CPU."""
+    return WORKERS_PER_CPU * default_workers()
+
+
+def check_worker_count(n: int) -> int:
+    """``n`` if it is a sane local worker count (1 to :func:`max_workers`), else :class:`UserError`."""
+    top = max_workers()
+    if not 1 <= int(n) <= top:
+        raise UserError(f"--workers {n} is outside 1 to {top} ({WORKERS_PER_CPU} per CPU, {default_workers()} "
+                        f"CPU(s) here); give e.g. --workers {default_workers()}")
+    return int(n)
 
 
 @contextlib.contextmanager
@@ -65,9 +85,7 @@ def dask_executor(*, workers: int | None = None, scheduler: str | None = None,
                         "cluster or the address of an existing one")
     cluster = None
     if scheduler is None:
-        n = default_workers() if workers is None else int(workers)
-        if n < 1:
-            raise UserError(f"worker count must be >= 1, got {n}; e.g. --workers 2")
+        n = default_workers() if workers is None else check_worker_count(workers)
         # ":0": the scheduler's HTTP server on a free port (with None it still takes 8787 and warns when busy).
         cluster = LocalCluster(n_workers=n, threads_per_worker=threads_per_worker, processes=True,
                                dashboard_address=":0", silence_logs=logging.ERROR)
@@ -87,41 +105,97 @@ def dask_executor(*, workers: int | None = None, scheduler: str | None = None,
 
 
 def _connect(scheduler: str, timeout_s: float):
+    """A Client of the scheduler at ``scheduler`` (an address or a scheduler file), or one-line UserError in
+    about ``timeout_s``: nothing listening, something that is not a Dask scheduler, a broken scheduler file."""
     from distributed import Client
 
     looks_like_address = "://" in scheduler or (":" in scheduler and not Path(scheduler).exists())
+    address = scheduler if looks_like_address else _scheduler_file_address(Path(scheduler))
+    if "://" not in address:
+        address = f"tcp://{address}"
+    deadline = time.monotonic() + timeout_s
+    _identify(address, timeout_s, shown=scheduler)
     try:
-        if looks_like_address:
-            _probe(scheduler, timeout_s)
-            return Client(scheduler, timeout=f"{timeout_s}s")
-        path = Path(scheduler)
-        if not path.is_file():
-            raise UserError(f"scheduler file {path} does not exist; give tcp://HOST:PORT or the file written by "
-                            "'dask scheduler --scheduler-file'")
-        return Client(scheduler_file=str(path), timeout=f"{timeout_s}s")
-    except UserError:
-        raise
-    except (OSError, TimeoutError, ValueError) as exc:
-        reason = " ".join(str(exc).split()) or type(exc).__name__
-        raise UserError(f"cannot reach the Dask scheduler {scheduler} ({reason[:160]}); start it or check the "
-                        "address, or leave out --scheduler for a local cluster") from None
+        return Client(address, timeout=f"{max(deadline - time.monotonic(), 1.0):.1f}s")
+    except Exception as exc:  # noqa: BLE001 -- it answered as a scheduler a moment ago: still the user's address
+        raise _unreachable(scheduler, exc) from None
 
 
-def _probe(address: str, timeout_s: float) -> None:
-    """Fail at once when nothing listens at a ``tcp://HOST:PORT`` address (Dask itself retries until its timeout)."""
+def _scheduler_file_address(path: Path) -> str:
+    """The ``address`` of a scheduler file (JSON written by ``dask scheduler --scheduler-file``)."""
+    if not path.is_file():
+        raise UserError(f"scheduler file {path} does not exist; give tcp://HOST:PORT or the file written by "
+                        "'dask scheduler --scheduler-file'")
+    try:
+        info = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise UserError(f"scheduler file {path} is not a Dask scheduler file ({type(exc).__name__}); give the file "
+                        "written by 'dask scheduler --scheduler-file', or tcp://HOST:PORT") from None
+    address = info.get("address") if isinstance(info, dict) else None
+    if not isinstance(address, str) or not address:
+        raise UserError(f"scheduler file {path} names no scheduler address; give the file written by 'dask "
+                        "scheduler --scheduler-file', or tcp://HOST:PORT")
+    return address
+
+
+def _unreachable(scheduler: str, exc: BaseException) -> UserError:
+    reason = " ".join(str(exc).split()) or type(exc).__name__
+    return UserError(f"cannot reach the Dask scheduler {scheduler} ({reason[:160]}); start it or check the "
+                     "address, or leave out --scheduler for a local cluster")
+
+
+def _identify(address: str, timeout_s: float, *, shown: str) -> None:
+    """Ask ``address`` who it is, bounded by ``timeout_s``; UserError unless a Dask scheduler answers.
+
+    Dask's own client waits far longer than its timeout for a peer that accepts
+    the connection but never answers (300 s), and a peer answering in another
+    protocol (an HTTP server's 400) makes it read a frame length of exabytes
+    (a MemoryError). One bounded request here turns every such fault into one
+    line.
+    """
+    import asyncio
     import socket
     from urllib.parse import urlsplit
-    if not address.startswith("tcp://"):
-        return
+    if address.startswith("tcp://"):
+        try:
+            parts = urlsplit(address)
+            host, port = parts.hostname, parts.port
+        except ValueError:
+            raise UserError(f"scheduler address {shown} is not tcp://HOST:PORT; e.g. tcp://127.0.0.1:8786") from None
+        if not host or not port:
+            raise UserError(f"scheduler address {shown} lacks a host or port; e.g. tcp://127.0.0.1:8786")
+        try:  # nothing listening fails here at once (Dask's connect retries until its timeout)
+            with socket.create_connection((host, port), timeout=timeout_s):
+                pass
+        except OSError as exc:
+            raise _unreachable(shown, exc) from None
+    elif not address.startswith(("inproc://", "ws://")):
+        return  # e.g. tls://: the security settings are the cluster's; Dask's own timeout applies
+
+    async def ask():
+        from distributed.comm import connect
+        comm = await connect(address, timeout=timeout_s)
+        try:
+            await comm.write({"op": "identity", "reply": True})
+            return await comm.read()
+        finally:
+            comm.abort()
+
     try:
-        parts = urlsplit(address)
-        host, port = parts.hostname, parts.port
-    except ValueError:
-        raise UserError(f"scheduler address {address} is not tcp://HOST:PORT; e.g. tcp://127.0.0.1:8786") from None
-    if not host or not port:
-        raise UserError(f"scheduler address {address} lacks a host or port; e.g. tcp://127.0.0.1:8786")
-    with socket.create_connection((host, port), timeout=timeout_s):
-        pass
+        answer = asyncio.run(asyncio.wait_for(ask(), timeout_s))
+    except (asyncio.TimeoutError, TimeoutError):
+        raise UserError(f"the Dask scheduler {shown} did not answer within {timeout_s:g} s (something listens "
+                        "there, but not a Dask scheduler?); check the address, or leave out --scheduler for a "
+                        "local cluster") from None
+    except (Exception, MemoryError) as exc:  # noqa: BLE001 -- a peer speaking another protocol fails anywhere
+        if isinstance(exc, (OSError,)) and not isinstance(exc, TimeoutError):
+            raise _unreachable(shown, exc) from None
+        raise UserError(f"{shown} does not answer as a Dask scheduler ({type(exc).__name__}); give the address "
+                        "of a Dask scheduler, or leave out --scheduler for a local cluster") from None
+    if not isinstance(answer, dict) or answer.get("type") != "Scheduler":
+        kind = answer.get("type") if isinstance(answer, dict) else type(answer).__name__
+        raise UserError(f"{shown} is not a Dask scheduler (it answered as {kind!s:.40}); give the scheduler's "
+                        "address, not a worker's, or leave out --scheduler for a local cluster")
 
 
-__all__ = ["dask_executor", "default_workers", "CONNECT_TIMEOUT_S"]
+__all__ = ["dask_executor", "default_workers", "max_workers", "check_worker_count", "CONNECT_TIMEOUT_S", "WORKERS_PER_CPU"]
