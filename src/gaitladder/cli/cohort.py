@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import argparse
-import csv
 from pathlib import Path
 import sys
 
@@ -16,8 +15,12 @@ EXIT_INTERRUPTED = 130
 
 
 def _models(text: str) -> tuple[int, ...]:
+    items = text.split(",")
+    if text.strip() and any(not m.strip() for m in items):
+        raise InputError(f"--models {text!r} has an empty item; give the model numbers separated by single commas, "
+                         "e.g. --models 1,2,3,4,5")
     try:
-        models = tuple(_model_number(m) for m in text.split(",") if m.strip())
+        models = tuple(_model_number(m) for m in items if m.strip())
     except argparse.ArgumentTypeError as exc:
         raise InputError(f"--models: {exc}") from None
     if not models:
@@ -56,14 +59,19 @@ def run_cohort_command(args, ui: Ui) -> int:
     from gaitladder.fitting import FitOptions
     from gaitladder.storage.atomic import check_output_dir
     from gaitladder.study.cohort import check_cohort_dir, run_cohort_dir, write_cohort_products
-    from gaitladder.study.engine import dask_executor
+    from gaitladder.study.engine import check_worker_count, dask_executor
     from gaitladder.study.manifest import read_manifest
 
+    import distributed  # noqa: F401 -- first: without the cohort extra, that is the one line to print
+
     models = _models(args.models)
+    if args.workers is not None:
+        check_worker_count(args.workers)
+    unreadable = []
     specs = read_manifest(args.manifest, options=FitOptions(seed=args.seed, starts=args.starts), models=models,
-                          timing=args.timing)
+                          timing=args.timing, unreadable=unreadable)
     out = check_output_dir(args.out)
-    todo = check_cohort_dir(out, specs, resume=args.resume)
+    todo = check_cohort_dir(out, specs, resume=args.resume, unreadable=unreadable)
     where = f"scheduler {args.scheduler}" if args.scheduler else "a local cluster"
     bar = None
     try:
@@ -71,9 +79,12 @@ def run_cohort_command(args, ui: Ui) -> int:
             ui.note(f"cohort of {len(specs)} subject(s) x models {', '.join(map(str, models))}: {todo} task(s) to "
                     f"run on {where}, {args.starts} start(s), seed {args.seed}, timing "
                     f"{args.timing or 'per subject (natural for a trial, paper for a plain table)'}")
+            for sid, _, reason in unreadable:
+                ui.warn(f"subject {sid} fails without running: {reason}")
             bar = _Bar(todo, ui)
             outcome = run_cohort_dir(specs, out, executor, resume=args.resume, progress=bar.update_with,
-                                     about={"manifest": str(Path(args.manifest).resolve()), "engine": where})
+                                     about={"manifest": str(Path(args.manifest).resolve()), "engine": where},
+                                     unreadable=unreadable)
     except KeyboardInterrupt:
         if bar is not None:
             bar.close()
@@ -118,13 +129,15 @@ def _manifest_arguments(p):
                                     "from each file where it has them.", arguments=_manifest_arguments)
 def run_cohort_manifest(args, ui: Ui) -> int:
     from gaitladder.storage.atomic import atomic_write_text, check_output_file
-    from gaitladder.study.manifest import manifest_from_folder
+    from gaitladder.study.manifest import list_folder
 
     out = check_output_file(args.out)
-    text = manifest_from_folder(args.folder)
-    atomic_write_text(out, text)
-    rows = list(csv.DictReader(text.splitlines()))
-    blank = sum(1 for r in rows if not (r["mass_kg"] and r["height_m"]))
-    ui.note(f"wrote {out}: {len(rows)} trial(s)" + (f", {blank} without mass or height: fill them in before "
-                                                     "'gaitladder cohort'" if blank else ""))
+    listing = list_folder(args.folder, out=out)
+    atomic_write_text(out, listing.text)
+    for name, reason in listing.unreadable:
+        ui.warn(f"{name} is listed but cannot be read: {reason}")
+    blank = listing.blank
+    ui.note(f"wrote {out}: {listing.rows} trial(s)" + (f", {blank} without mass or height: fill them in before "
+                                                        "'gaitladder cohort'" if blank else "")
+            + (f", {len(listing.unreadable)} unreadable (that subject will fail)" if listing.unreadable else ""))
     return EXIT_OK

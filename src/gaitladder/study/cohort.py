@@ -31,7 +31,7 @@ from gaitladder.storage.atomic import atomic_write_bytes, atomic_write_text
 from gaitladder.storage.formats import _jsonable
 from gaitladder.storage.versions import versions
 from gaitladder.storage.fit_dir import write_fit_dir
-from gaitladder.study.subject import SubjectModelResult, SubjectResult, SubjectSpec, run_subject
+from gaitladder.study.subject import SubjectModelResult, SubjectResult, SubjectSpec, one_line_reason, run_subject
 
 RESULT_FILE = "result.pickle"
 STATE_FILE = "cohort.json"
@@ -60,23 +60,52 @@ def run_cohort(specs, executor, *, on_result: Callable[[SubjectModelResult], Non
     done : set of (subject_id, model number)
         Tasks to skip.
 
-    On an exception (e.g. KeyboardInterrupt) the tasks not yet started are
+    A task whose future fails (its worker process died, e.g. a crash in C code
+    that the cluster gave up retrying) is that task's failure, as one line.
+    On an exception here (e.g. KeyboardInterrupt) the tasks not yet started are
     cancelled and the exception propagates; results already passed to
     ``on_result`` are kept by the caller.
     """
-    futures = [executor.submit(run_subject, spec, model_number=n) for spec, n in cohort_tasks(specs, done=done)]
+    futures = {executor.submit(run_subject, spec, model_number=n): (spec, n)
+               for spec, n in cohort_tasks(specs, done=done)}
     out = []
     try:
         for fut in as_completed(futures):
-            res = fut.result()
+            try:
+                res = fut.result()
+            except Exception as exc:  # noqa: BLE001 -- the task's worker died: fail this task, not the cohort
+                spec, n = futures[fut]
+                res = failed_task(spec.subject_id, n, f"its worker process died ({one_line_reason(exc)})")
             out.append(res)
             if on_result is not None:
                 on_result(res)
     except BaseException:
-        for fut in futures:
-            fut.cancel()
+        _cancel_all(executor, list(futures))
         raise
     return tuple(out)
+
+
+def _cancel_all(executor, futures) -> None:
+    """Cancel the futures not yet done, in one call where the executor allows (a Dask executor's ``shutdown``).
+
+    One ``cancel`` per future is a round trip to a Dask scheduler each: 10,000
+    of them kept an interrupted cohort running for over a minute.
+    """
+    shutdown = getattr(executor, "shutdown", None)
+    if shutdown is not None and hasattr(executor, "client"):
+        try:
+            shutdown(wait=False)
+            return
+        except Exception:  # noqa: BLE001 -- cancelling is best effort while stopping
+            pass
+    for fut in futures:
+        fut.cancel()
+
+
+def failed_task(subject_id: str, model_number: int, reason: str) -> SubjectModelResult:
+    """A task that failed without running (or whose worker died), with its one-line ``reason``."""
+    return SubjectModelResult(subject_id=subject_id, model_number=model_number, fit=None, unregularised=None,
+                              failure=reason, wall_time_s=0.0, cpu_time_s=0.0)
 
 
 def collect(specs, results: Iterable[SubjectModelResult]) -> tuple[SubjectResult, ...]:
@@ -124,10 +153,29 @@ def summary_file(model_number: int) -> str:
 
 
 def done_tasks(out_dir, specs) -> set[tuple[str, int]]:
-    """(subject_id, model) of every task whose fit directory and result are on disk."""
-    return {(s.subject_id, n) for s in specs for n in s.models
-            if (task_dir(out_dir, s.subject_id, n) / RESULT_FILE).is_file()
-            and (task_dir(out_dir, s.subject_id, n) / summary_file(n)).is_file()}
+    """(subject_id, model) of every task whose fit directory and a readable result are on disk.
+
+    A ``result.pickle`` that does not load (truncated, e.g. by a full disk or a
+    copy cut short) leaves its task to be run again rather than stopping the
+    resume.
+    """
+    return set(_done_results(out_dir, specs))
+
+
+def _done_results(out_dir, specs) -> dict:
+    out = {}
+    for s in specs:
+        for n in s.models:
+            d = task_dir(out_dir, s.subject_id, n)
+            if (d / RESULT_FILE).is_file() and (d / summary_file(n)).is_file():
+                try:
+                    res = load_task(out_dir, s.subject_id, n)
+                except UserError:
+                    continue
+                if (isinstance(res, SubjectModelResult) and res.subject_id == s.subject_id
+                        and res.model_number == n):
+                    out[(s.subject_id, n)] = res
+    return out
 
 
 def load_task(out_dir, subject_id: str, model_number: int) -> SubjectModelResult:
@@ -136,7 +184,7 @@ def load_task(out_dir, subject_id: str, model_number: int) -> SubjectModelResult
     try:
         with open(path, "rb") as fh:
             return pickle.load(fh)
-    except (OSError, pickle.UnpicklingError, EOFError, AttributeError, ImportError) as exc:
+    except Exception as exc:  # noqa: BLE001 -- a damaged pickle can raise almost anything while it loads
         raise UserError(f"cannot read {path} ({type(exc).__name__}); delete that model directory and run "
                         "again with --resume") from None
 
@@ -154,7 +202,7 @@ def settings_of(specs) -> dict:
 
 def run_cohort_dir(specs, out_dir, executor, *, resume: bool = False,
                    progress: Callable[[SubjectModelResult, int, int], None] | None = None,
-                   about: dict | None = None) -> CohortOutcome:
+                   about: dict | None = None, unreadable=()) -> CohortOutcome:
     """Run a cohort into ``out_dir`` (see the module docstring); the products are written by the caller.
 
     Parameters
@@ -171,22 +219,33 @@ def run_cohort_dir(specs, out_dir, executor, *, resume: bool = False,
         ``progress(result, finished, to_run)`` after each task is written.
     about : dict, optional
         Recorded in ``cohort.json`` as is (e.g. the manifest's path, the engine).
+    unreadable : sequence of (subject_id, trial, reason)
+        Subjects of the manifest whose trial could not be read
+        (:func:`gaitladder.study.manifest.read_manifest`): each of their tasks
+        is recorded as failed with the reason, and nothing of theirs runs.
 
     Raises
     ------
     UserError
-        ``out_dir`` holds a run and ``resume`` is off, or holds one with other settings.
+        ``out_dir`` holds a run and ``resume`` is off, or holds one with other
+        settings or another manifest's subjects. Raised before anything is written.
     """
     t0 = time.perf_counter()
     out = Path(out_dir)
     specs = tuple(specs)
-    state = _start_state(out, specs, resume)
+    unreadable = tuple(unreadable)
+    state = _start_state(out, specs, resume, unreadable)
     state.update(about or {})
-    done = done_tasks(out, specs) if resume else set()
+    earlier = _done_results(out, specs) if resume else {}
+    done = set(earlier)
     if not out.parent.is_dir():
         raise UserError(f"directory {out.parent} does not exist; create it or choose another --out")
     (out / "subjects").mkdir(parents=True, exist_ok=True)
     fresh = []
+    models = sorted({n for s in specs for n in s.models})
+    early = [failed_task(sid, n, reason) for sid, _, reason in unreadable for n in models]
+    for res in early:
+        state["tasks"][f"{res.subject_id}/model{res.model_number}"] = {"status": "failed", "failure": res.failure}
 
     def write(res: SubjectModelResult) -> None:
         tw = time.perf_counter()
@@ -217,11 +276,10 @@ def run_cohort_dir(specs, out_dir, executor, *, resume: bool = False,
         run_cohort(specs, executor, on_result=write, done=done)
     finally:
         state["wall_time_s"] = time.perf_counter() - t0
-        _write_failures(out, specs, state)
+        _write_failures(out, specs, state, unreadable)
         atomic_write_text(out / STATE_FILE, json.dumps(_jsonable(state), indent=2, allow_nan=False) + "\n")
-    earlier = [load_task(out, sid, n) for sid, n in sorted(done)]
-    subjects = collect(specs, earlier + fresh)
-    failed = tuple(r for s in subjects for r in s.models if not r.ok)
+    subjects = collect(specs, [earlier[k] for k in sorted(earlier)] + fresh)
+    failed = tuple(r for s in subjects for r in s.models if not r.ok) + tuple(early)
     return CohortOutcome(out_dir=out, subjects=subjects, ran=len(fresh), skipped=len(done), failed=failed,
                          wall_time_s=time.perf_counter() - t0)
 
@@ -268,7 +326,7 @@ def write_cohort_products(outcome: CohortOutcome, specs, *, figures: bool = True
     return paths
 
 
-def check_cohort_dir(out_dir, specs, *, resume: bool) -> int:
+def check_cohort_dir(out_dir, specs, *, resume: bool, unreadable=()) -> int:
     """Check before any work that ``out_dir`` can take this run; returns the number of tasks to run.
 
     Raises
@@ -277,13 +335,45 @@ def check_cohort_dir(out_dir, specs, *, resume: bool) -> int:
         As :func:`run_cohort_dir` would.
     """
     specs = tuple(specs)
-    _start_state(Path(out_dir), specs, resume)
+    _start_state(Path(out_dir), specs, resume, tuple(unreadable))
     done = done_tasks(out_dir, specs) if resume else set()
     return len(cohort_tasks(specs, done=done))
 
 
-def _start_state(out: Path, specs, resume: bool) -> dict:
+def subjects_of(specs, unreadable=()) -> dict:
+    """Each subject of the manifest by id: its trial and what identifies the subject (JSON-able).
+
+    A resumed run must list the same subjects with the same trials; those whose
+    trial could be read, also the same mass, height, side, stride, stride time
+    and group (the kept fits and the tables depend on them).
+    """
+    out = {s.subject_id: {"trial": str(s.trial) if isinstance(s.trial, (str, Path)) else "a gait table in memory",
+                          "mass_kg": s.mass_kg, "height_m": s.height_m, "side": s.side, "stride": s.stride,
+                          "stride_time_s": s.stride_time_s, "group": s.group}
+           for s in specs}
+    out.update({sid: {"trial": str(trial)} for sid, trial, _ in unreadable})
+    return out
+
+
+def _other_subjects(old: dict, new: dict) -> str | None:
+    """What differs between two :func:`subjects_of` (None when the same cohort)."""
+    added, gone = sorted(set(new) - set(old)), sorted(set(old) - set(new))
+    if added or gone:
+        parts = ([f"subject(s) {', '.join(added[:3])} not in it"] if added else []) + \
+                ([f"subject(s) {', '.join(gone[:3])} missing"] if gone else [])
+        return "; ".join(parts).replace("; ", " and ")
+    for sid in old:
+        a, b = old[sid], new[sid]
+        keys = [k for k in a if k in b and a[k] != b[k]] if len(a) > 1 and len(b) > 1 else \
+            (["trial"] if a["trial"] != b["trial"] else [])
+        if keys:
+            return f"subject {sid!r} has another {', '.join(keys)}"
+    return None
+
+
+def _start_state(out: Path, specs, resume: bool, unreadable=()) -> dict:
     settings = settings_of(specs)
+    subjects = subjects_of(specs, unreadable)
     path = out / STATE_FILE
     if path.is_file():
         if not resume:
@@ -301,24 +391,35 @@ def _start_state(out: Path, specs, resume: bool) -> dict:
                 diff.append("timing")
             raise UserError(f"{out} was run with other settings ({', '.join(diff)}); resume with the same "
                             "options, or choose a new --out")
+        old_subjects = old.get("manifest_subjects")
+        if isinstance(old_subjects, dict):
+            differs = _other_subjects(old_subjects, subjects)
+        else:  # a state file from before the manifest's subjects were recorded: compare the ids only
+            differs = _other_subjects({k: {"trial": None} for k in old.get("subjects", [])},
+                                      {k: {"trial": None} for k in subjects})
+        if differs:
+            raise UserError(f"{out} holds the cohort of another manifest ({differs}); resume with the manifest "
+                            "of the first run, or choose a new --out")
         tasks = {k: v for k, v in old.get("tasks", {}).items() if v.get("status") == "done"}
     elif out.exists() and any(out.iterdir()):
         raise UserError(f"{out} exists and is not a cohort directory; choose a new or empty --out")
     else:
         tasks = {}
-    return {"settings": settings, "subjects": [s.subject_id for s in specs],
+    return {"settings": settings, "subjects": [s.subject_id for s in specs] + [u[0] for u in unreadable],
+            "manifest_subjects": subjects,
             "models": sorted({n for s in specs for n in s.models}), "versions": versions(), "tasks": tasks}
 
 
-def _write_failures(out: Path, specs, state: dict) -> None:
+def _write_failures(out: Path, specs, state: dict, unreadable=()) -> None:
     """``failures.csv``: one row per failed subject -- the models that failed and the one-line reason(s)."""
     lines = ["subject_id,models,reason"]
-    for s in specs:
-        failed = [(n, state["tasks"][k]["failure"]) for n in s.models
-                  if (k := f"{s.subject_id}/model{n}") in state["tasks"] and state["tasks"][k]["status"] == "failed"]
+    models = sorted({n for s in specs for n in s.models})
+    for sid, ms in [(s.subject_id, s.models) for s in specs] + [(u[0], models) for u in unreadable]:
+        failed = [(n, state["tasks"][k]["failure"]) for n in ms
+                  if (k := f"{sid}/model{n}") in state["tasks"] and state["tasks"][k]["status"] == "failed"]
         if failed:
             reasons = " | ".join(dict.fromkeys(r for _, r in failed)).replace('"', "'")
-            lines.append(f'{_cell(s.subject_id)},{" ".join(str(n) for n, _ in failed)},"{reasons}"')
+            lines.append(f'{_cell(sid)},{" ".join(str(n) for n, _ in failed)},"{reasons}"')
     atomic_write_text(out / FAILURES_FILE, "\n".join(lines) + "\n")
 
 
@@ -327,4 +428,4 @@ def _cell(text: str) -> str:
 
 
 __all__ = ["run_cohort", "cohort_tasks", "collect", "run_cohort_dir", "CohortOutcome", "done_tasks", "load_task",
-           "task_dir", "settings_of", "write_cohort_products", "PRODUCT_FILES", "check_cohort_dir", "RESULT_FILE", "STATE_FILE", "FAILURES_FILE"]
+           "task_dir", "settings_of", "subjects_of", "failed_task", "write_cohort_products", "PRODUCT_FILES", "check_cohort_dir", "RESULT_FILE", "STATE_FILE", "FAILURES_FILE"]

@@ -28,6 +28,23 @@ WORKERS_ENV = "GAITLADDER_WORKERS"
 """Environment variable: ``1`` runs everything in one process (serial); unset or ``2``: a forked worker when
 the machine has two or more CPUs."""
 
+class WorkerDied(RuntimeError):
+    """The worker process ended without a result (killed by a signal, e.g. a crash in C code, or exited).
+
+    Attributes
+    ----------
+    signal : int or None
+        The signal that ended it.
+    exit_status : int or None
+        Its exit status, when no signal ended it.
+    """
+
+    def __init__(self, message: str, *, signal: int | None = None, exit_status: int | None = None):
+        super().__init__(message)
+        self.signal = signal
+        self.exit_status = exit_status
+
+
 _LIVE: dict[int, "Worker"] = {}  # pid -> worker, while the child may run
 _LOCK = threading.RLock()
 
@@ -124,8 +141,8 @@ class Worker:
             os._exit(code)  # no atexit handlers, no clean-up of the parent's temporaries
 
     def result(self):
-        """Wait for the child and return ``fn``'s value; raises what ``fn`` raised (or RuntimeError if the
-        child died). An exception here (e.g. KeyboardInterrupt) kills the child first."""
+        """Wait for the child and return ``fn``'s value; raises what ``fn`` raised (or :class:`WorkerDied`, a
+        RuntimeError, if the child died). An exception here (e.g. KeyboardInterrupt) kills the child first."""
         try:
             chunks = []
             while True:
@@ -146,7 +163,10 @@ class Worker:
             _LIVE.pop(self.pid, None)
         data = b"".join(chunks)
         if not data:
-            raise RuntimeError(f"worker process {self.pid} ended without a result (wait status {status})")
+            died = status is not None and os.WIFSIGNALED(status)
+            raise WorkerDied(f"worker process {self.pid} ended without a result (wait status {status})",
+                             signal=os.WTERMSIG(status) if died else None,
+                             exit_status=os.WEXITSTATUS(status) if status is not None and not died else None)
         ok, value = pickle.loads(data)
         if ok:
             return value
