@@ -52,10 +52,83 @@ def _cohort_arguments(p):
     p.add_argument("--no-figures", action="store_true", help="skip the grf_model<N>.png figures")
 
 
+class _StopAtOnce:
+    """SIGINT/SIGTERM during a cohort: kill the worker processes, one line, exit 130/143 at once (main thread only).
+
+    Closing a Dask cluster gracefully waits for busy workers and cancels
+    queued tasks one by one (79 s and more for 10,000 tasks), and an interrupt
+    raised inside Dask's start or close prints its tracebacks. Nothing needs
+    that: every finished task, ``cohort.json`` and ``failures.csv`` are
+    already on disk (each written atomically as it happens), a remote scheduler
+    drops the tasks of a client that is gone, and a local cluster's workers
+    are this process's children. So the handler silences stderr for Dask's
+    threads, SIGKILLs the children, removes the live temporaries, prints the
+    line and ends the process. A signal while files are being moved into place
+    waits for the last move.
+    """
+
+    def __init__(self):
+        self.out = None  # the cohort directory, once it may hold finished tasks
+        self.bar = False  # a progress bar is drawn (the line then starts on a new line)
+        self._old = {}
+
+    def __enter__(self):
+        import signal
+        import threading
+        if threading.current_thread() is threading.main_thread():
+            self._old = {sig: signal.signal(sig, self._handler) for sig in (signal.SIGINT, signal.SIGTERM)}
+        return self
+
+    def __exit__(self, *exc):
+        import signal
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
+        return False
+
+    def _handler(self, signum, frame):
+        from gaitladder.storage import atomic
+        if not atomic.defer_while_committing(lambda: self._stop(signum)):
+            self._stop(signum)
+
+    def _stop(self, signum):
+        import multiprocessing
+        import os
+        import signal
+        from gaitladder.storage import atomic
+        try:
+            err = os.dup(2)
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, 2)  # Dask's threads may log as the cluster falls: none of it is for the user
+        except OSError:
+            err = 2
+        for child in multiprocessing.active_children():
+            try:
+                os.kill(child.pid, signal.SIGKILL)
+            except OSError:
+                pass
+        atomic.remove_live_temporaries()
+        name = "SIGINT" if signum == signal.SIGINT else "SIGTERM" if signum == signal.SIGTERM else f"signal {signum}"
+        if self.out is not None:
+            line = (f"gaitladder: stopped by {name}; the finished tasks are kept in {self.out}: run again with "
+                    "--resume to finish")
+        else:
+            line = f"gaitladder: stopped by {name}; no output was half-written and no temporary file is left"
+        try:
+            os.write(err, (("\n" if self.bar else "") + line + "\n").encode())
+        except OSError:
+            pass
+        os._exit(128 + signum)
+
+
 @subcommand("cohort", help="Fit the models to every subject of a manifest on a Dask cluster; write per-subject fits "
                            "and the cohort's Table 1, findings and mechanisms.", arguments=_cohort_arguments,
             interrupts="raise")
 def run_cohort_command(args, ui: Ui) -> int:
+    with _StopAtOnce() as stop:
+        return _cohort(args, ui, stop)
+
+
+def _cohort(args, ui: Ui, stop: _StopAtOnce) -> int:
     from gaitladder.fitting import FitOptions
     from gaitladder.storage.atomic import check_output_dir
     from gaitladder.study.cohort import check_cohort_dir, run_cohort_dir, write_cohort_products
@@ -74,6 +147,7 @@ def run_cohort_command(args, ui: Ui) -> int:
     todo = check_cohort_dir(out, specs, resume=args.resume, unreadable=unreadable)
     where = f"scheduler {args.scheduler}" if args.scheduler else "a local cluster"
     bar = None
+    stop.out = out
     try:
         with dask_executor(workers=args.workers, scheduler=args.scheduler) as executor:
             ui.note(f"cohort of {len(specs)} subject(s) x models {', '.join(map(str, models))}: {todo} task(s) to "
@@ -82,6 +156,7 @@ def run_cohort_command(args, ui: Ui) -> int:
             for sid, _, reason in unreadable:
                 ui.warn(f"subject {sid} fails without running: {reason}")
             bar = _Bar(todo, ui)
+            stop.bar = not ui.quiet and todo > 0
             outcome = run_cohort_dir(specs, out, executor, resume=args.resume, progress=bar.update_with,
                                      about={"manifest": str(Path(args.manifest).resolve()), "engine": where},
                                      unreadable=unreadable)
@@ -95,6 +170,7 @@ def run_cohort_command(args, ui: Ui) -> int:
     finally:
         if bar is not None:
             bar.close()
+        stop.bar = False
     write_cohort_products(outcome, specs, figures=not args.no_figures)
     for r in outcome.failed:
         ui.warn(f"subject {r.subject_id} model {r.model_number} failed: {r.failure}")

@@ -246,6 +246,8 @@ def run_cohort_dir(specs, out_dir, executor, *, resume: bool = False,
     early = [failed_task(sid, n, reason) for sid, _, reason in unreadable for n in models]
     for res in early:
         state["tasks"][f"{res.subject_id}/model{res.model_number}"] = {"status": "failed", "failure": res.failure}
+    _write_failures(out, specs, state, unreadable)
+    atomic_write_text(out / STATE_FILE, json.dumps(_jsonable(state), indent=2, allow_nan=False) + "\n")
 
     def write(res: SubjectModelResult) -> None:
         tw = time.perf_counter()
@@ -266,6 +268,8 @@ def run_cohort_dir(specs, out_dir, executor, *, resume: bool = False,
                                "task_wall_time_s": res.wall_time_s, "task_cpu_time_s": res.cpu_time_s,
                                "fit_wall_time_s": fit_time,
                                "write_time_s": time.perf_counter() - tw, "finished_unix_s": time.time()}
+        if not res.ok:  # now, not only at the end: a run stopped at once by a signal keeps a true list
+            _write_failures(out, specs, state, unreadable)
         atomic_write_text(out / STATE_FILE, json.dumps(_jsonable(state), indent=2, allow_nan=False) + "\n")
         fresh.append(res)
         if progress is not None:

@@ -22,6 +22,8 @@ import json
 import logging
 import os
 from pathlib import Path
+import signal
+import threading
 import time
 
 from gaitladder.errors import UserError
@@ -83,15 +85,25 @@ def dask_executor(*, workers: int | None = None, scheduler: str | None = None,
     if workers is not None and scheduler is not None:
         raise UserError("--workers and --scheduler exclude each other; give the worker count of a new local "
                         "cluster or the address of an existing one")
-    cluster = None
     if scheduler is None:
         n = default_workers() if workers is None else check_worker_count(workers)
-        # ":0": the scheduler's HTTP server on a free port (with None it still takes 8787 and warns when busy).
-        cluster = LocalCluster(n_workers=n, threads_per_worker=threads_per_worker, processes=True,
-                               dashboard_address=":0", silence_logs=logging.ERROR)
-        client = Client(cluster)
+
+        # Before the signals are blocked: starting the tracker unblocks SIGINT and SIGTERM in the calling thread.
+        _start_quiet_resource_tracker()
+
+        def start():
+            # ":0": the scheduler's HTTP server on a free port (with None it still takes 8787 and warns when busy).
+            cluster = LocalCluster(n_workers=n, threads_per_worker=threads_per_worker, processes=True,
+                                   dashboard_address=":0", silence_logs=logging.ERROR)
+            try:
+                return cluster, Client(cluster)
+            except BaseException:
+                cluster.close(timeout=5)
+                raise
     else:
-        client = _connect(scheduler, connect_timeout_s)
+        def start():
+            return None, _connect(scheduler, connect_timeout_s)
+    cluster, client = without_signals(start)
     try:
         executor = client.get_executor(pure=False)
         executor.client = client  # for callers that want worker information (benchmarks)
@@ -102,6 +114,69 @@ def dask_executor(*, workers: int | None = None, scheduler: str | None = None,
         if cluster is not None:
             with contextlib.suppress(Exception):
                 cluster.close(timeout=10)
+
+
+def _start_quiet_resource_tracker() -> None:
+    """Start multiprocessing's resource tracker (shared by the worker processes) with its stderr on /dev/null.
+
+    The tracker removes the semaphores of the cluster's process handles when
+    this process ends; stopped at once by a signal, this process leaves them to
+    it, and the tracker then warns about "leaked semaphore objects" it has just
+    cleaned up. The warning is all it ever prints, so it is silenced at the
+    start (a child keeps the stderr it was started with). A tracker already
+    running is left as it is.
+    """
+    try:
+        from multiprocessing import resource_tracker
+        if getattr(resource_tracker._resource_tracker, "_fd", None) is not None:
+            return
+        saved, devnull = os.dup(2), os.open(os.devnull, os.O_WRONLY)
+    except (ImportError, AttributeError, OSError):
+        return
+    try:
+        os.dup2(devnull, 2)
+        resource_tracker.ensure_running()
+    except Exception:  # noqa: BLE001 -- the tracker then starts as usual, when first needed
+        pass
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+        os.close(devnull)
+
+
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM) if hasattr(signal, "pthread_sigmask") else ()
+
+
+def without_signals(fn):
+    """``fn()`` run in a helper thread that blocks SIGINT and SIGTERM; returns its value or raises what it raised.
+
+    Every thread Dask starts inside ``fn`` (its event loop, the threads that
+    spawn the worker processes) inherits the blocked signals, and so do the
+    worker processes themselves (a signal mask survives ``exec``). So a Ctrl-C
+    to the whole process group reaches only this process's main thread, whose
+    handler stops the cohort at once, instead of each worker printing a
+    KeyboardInterrupt traceback and Dask's threads raising in the middle of
+    starting or closing the cluster. The main thread waits with an
+    interruptible ``join``, so a signal while the cluster starts is handled at
+    once too.
+    """
+    if not STOP_SIGNALS or threading.current_thread() is not threading.main_thread():
+        return fn()
+    box = {}
+
+    def run():
+        signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
+        try:
+            box["value"] = fn()
+        except BaseException as exc:  # noqa: BLE001 -- raised again in the calling thread
+            box["error"] = exc
+
+    t = threading.Thread(target=run, name="gaitladder-cluster-start", daemon=True)
+    t.start()
+    t.join()
+    if "error" in box:
+        raise box["error"]
+    return box["value"]
 
 
 def _connect(scheduler: str, timeout_s: float):
