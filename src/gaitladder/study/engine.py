@@ -262,9 +262,9 @@ def _identify(address: str, timeout_s: float, *, shown: str) -> None:
         raise UserError(f"the Dask scheduler {shown} did not answer within {timeout_s:g} s (something listens "
                         "there, but not a Dask scheduler?); check the address, or leave out --scheduler for a "
                         "local cluster") from None
-    except (Exception, MemoryError) as exc:  # noqa: BLE001 -- a peer speaking another protocol fails anywhere
-        if isinstance(exc, (OSError,)) and not isinstance(exc, TimeoutError):
-            raise _unreachable(shown, exc) from None
+    except OSError as exc:  # refused or reset on the way
+        raise _unreachable(shown, exc) from None
+    except Exception as exc:  # noqa: BLE001 -- a peer speaking another protocol fails anywhere (e.g. MemoryError)
         raise UserError(f"{shown} does not answer as a Dask scheduler ({type(exc).__name__}); give the address "
                         "of a Dask scheduler, or leave out --scheduler for a local cluster") from None
     if not isinstance(answer, dict) or answer.get("type") != "Scheduler":
