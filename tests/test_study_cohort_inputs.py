@@ -96,6 +96,10 @@ def test_the_manifest_never_overwrites_a_trial_of_the_folder(tmp_path, capsys):
     before = trial(tmp_path / "subjA.csv").read_bytes()
     code, _, err = in_process(capsys, "cohort-manifest", tmp_path, "--out", tmp_path / "subjA.csv")
     one_line(code, err, "subjA.csv", "replace it")
+    (tmp_path / "lists").mkdir()
+    (tmp_path / "lists" / "link.csv").symlink_to(tmp_path / "subjA.csv")
+    code, _, err = in_process(capsys, "cohort-manifest", tmp_path, "--out", tmp_path / "lists" / "link.csv")
+    one_line(code, err, "subjA.csv")
     assert (tmp_path / "subjA.csv").read_bytes() == before
 
 
@@ -157,7 +161,7 @@ def test_a_dead_worker_fails_its_task_and_the_cohort_goes_on(tmp_path):
     specs = read_manifest(tmp_path / "m.csv", options=OPTIONS, models=(1,), timing=None)
     outcome = run_cohort_dir(specs, tmp_path / "out", FakeExecutor(raising={"a"}))
     reasons = {r.subject_id: r.failure for r in outcome.failed}
-    assert "worker process died" in reasons["a"] and "KilledWorker" in reasons["a"] and reasons["b"] == "fake task"
+    assert "could not run the task" in reasons["a"] and "KilledWorker" in reasons["a"] and reasons["b"] == "fake task"
 
 
 # --------------------------------------------------------------------------- refused before anything runs

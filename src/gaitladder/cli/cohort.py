@@ -68,7 +68,7 @@ class _StopAtOnce:
     """
 
     def __init__(self):
-        self.out = None  # the cohort directory, once it may hold finished tasks
+        self.out = None  # the cohort directory (named in the line once it holds a run)
         self.bar = False  # a progress bar is drawn (the line then starts on a new line)
         self._old = {}
 
@@ -108,7 +108,7 @@ class _StopAtOnce:
                 pass
         atomic.remove_live_temporaries()
         name = "SIGINT" if signum == signal.SIGINT else "SIGTERM" if signum == signal.SIGTERM else f"signal {signum}"
-        if self.out is not None:
+        if self.out is not None and (self.out / "cohort.json").is_file():
             line = (f"gaitladder: stopped by {name}; the finished tasks are kept in {self.out}: run again with "
                     "--resume to finish")
         else:
@@ -164,8 +164,8 @@ def _cohort(args, ui: Ui, stop: _StopAtOnce) -> int:
         if bar is not None:
             bar.close()
             bar = None
-        print(f"gaitladder: interrupted; the finished tasks are kept in {out}: run again with --resume to finish",
-              file=sys.stderr)
+        print(f"gaitladder: stopped by an interrupt; the finished tasks are kept in {out}: run again with --resume "
+              "to finish", file=sys.stderr)
         return EXIT_INTERRUPTED
     finally:
         if bar is not None:

@@ -73,9 +73,10 @@ def run_cohort(specs, executor, *, on_result: Callable[[SubjectModelResult], Non
         for fut in as_completed(futures):
             try:
                 res = fut.result()
-            except Exception as exc:  # noqa: BLE001 -- the task's worker died: fail this task, not the cohort
+            except Exception as exc:  # noqa: BLE001 -- e.g. its worker died: fail this task, not the cohort
                 spec, n = futures[fut]
-                res = failed_task(spec.subject_id, n, f"its worker process died ({one_line_reason(exc)})")
+                res = failed_task(spec.subject_id, n, f"the cluster could not run the task, e.g. its worker process "
+                                                      f"died ({one_line_reason(exc)})")
             out.append(res)
             if on_result is not None:
                 on_result(res)
@@ -163,6 +164,7 @@ def done_tasks(out_dir, specs) -> set[tuple[str, int]]:
 
 
 def _done_results(out_dir, specs) -> dict:
+    """(subject_id, model) -> the result read back, of every task :func:`done_tasks` counts as done."""
     out = {}
     for s in specs:
         for n in s.models:

@@ -357,10 +357,10 @@ def list_folder(folder, *, out=None) -> FolderListing:
     if not d.is_dir():
         raise UserError(f"folder {d} does not exist; give the folder holding the trials")
     base = Path(os.path.abspath(Path(out).parent)) if out is not None else Path(os.path.abspath(d))
-    target = Path(os.path.abspath(out)) if out is not None else None
+    target = Path(out).resolve() if out is not None else None  # resolved: a symlink to a trial is that trial
     trials = []
     for p in sorted(p for p in d.iterdir() if p.is_file() and p.suffix.lower() in TRIAL_SUFFIXES):
-        same = target is not None and Path(os.path.abspath(p)) == target
+        same = target is not None and p.resolve() == target
         if _is_manifest(p):
             continue  # an earlier manifest (possibly the one being rewritten) lists trials, it is none
         if same:
