@@ -75,8 +75,9 @@ def run_cohort(specs, executor, *, on_result: Callable[[SubjectModelResult], Non
                 res = fut.result()
             except Exception as exc:  # noqa: BLE001 -- e.g. its worker died: fail this task, not the cohort
                 spec, n = futures[fut]
+                why = one_line_reason(exc).split(". ")[0]  # Dask's KilledWorker goes on with advice on its logs
                 res = failed_task(spec.subject_id, n, f"the cluster could not run the task, e.g. its worker process "
-                                                      f"died ({one_line_reason(exc)})")
+                                                      f"died ({why})")
             out.append(res)
             if on_result is not None:
                 on_result(res)

@@ -93,8 +93,10 @@ def dask_executor(*, workers: int | None = None, scheduler: str | None = None,
 
         def start():
             # ":0": the scheduler's HTTP server on a free port (with None it still takes 8787 and warns when busy).
+            # CRITICAL: a task whose worker died is logged as an ERROR, but the cohort reports it as that task's
+            # failure in one line (and failures.csv) already.
             cluster = LocalCluster(n_workers=n, threads_per_worker=threads_per_worker, processes=True,
-                                   dashboard_address=":0", silence_logs=logging.ERROR)
+                                   dashboard_address=":0", silence_logs=logging.CRITICAL)
             try:
                 return cluster, Client(cluster)
             except BaseException:
