@@ -173,7 +173,8 @@ def _cohort(args, ui: Ui, stop: _StopAtOnce) -> int:
         stop.bar = False
     write_cohort_products(outcome, specs, figures=not args.no_figures)
     for r in outcome.failed:
-        ui.warn(f"subject {r.subject_id} model {r.model_number} failed: {r.failure}")
+        why = r.failure if r.failure is not None else f"its fit is {r.fit.message}"
+        ui.warn(f"subject {r.subject_id} model {r.model_number} failed: {why}")
     ui.note(f"{outcome.ran} task(s) run, {outcome.skipped} already done, {len(outcome.failed)} failed; wrote {out} "
             f"in {outcome.wall_time_s:.1f} s")
     return EXIT_SOME_FAILED if outcome.failed else EXIT_OK

@@ -32,7 +32,7 @@ import casadi as ca
 
 from gaitladder.dynamics.actuation import (cubic_bspline, bspline_design, coefficients_from_nodes, node_times,
                                            not_a_knot_rows, spline_basis)
-from gaitladder.fitting.cost import (REFERENCE_NODES, cost_weights, full_selection, point_cost_function,
+from gaitladder.fitting.cost import (REFERENCE_NODES, cost_weights, full_selection, point_cost_function, weight_count,
                                      reference_matrix, stance_foot)
 from gaitladder.fitting.guess import Guess
 from gaitladder.fitting.transcription import (CONTACT_PARAMETERS, COP_REACHES_MTP, EVENTS, CompiledNLP, compiled,
@@ -113,7 +113,7 @@ class HermiteSimpson:
     def _parameter_symbols(self):
         S, m = self.S, self.m
         self.P_ref = ca.MX.sym("ref", REFERENCE_NODES, 2 * S + m)
-        self.P_w = ca.MX.sym("w", 2 * S + 4)
+        self.P_w = ca.MX.sym("w", weight_count(S))
         self.P_c = ca.MX.sym("c", CONTACT_PARAMETERS)
         self.P_dyn = [ca.MX.sym(f"p{k}", spec.dyn.params.size) for k, spec in enumerate(self.plan)]
         self.p = ca.vertcat(ca.vec(self.P_ref), self.P_w, self.P_c, *self.P_dyn)
@@ -500,7 +500,7 @@ class BracketFreeHermiteSimpson(HermiteSimpson):
         P = 2 * N + 1
         # The reference as the B-spline coefficients of its not-a-knot interpolant (computed once per subject).
         self.P_ref = ca.MX.sym("refc", REFERENCE_NODES + 2, 2 * S + m)
-        self.P_w = ca.MX.sym("w", 2 * S + 4)
+        self.P_w = ca.MX.sym("w", weight_count(S))
         self.P_c = ca.MX.sym("c", CONTACT_PARAMETERS)
         self.P_dyn = [ca.MX.sym(f"p{k}", spec.dyn.params.size) for k, spec in enumerate(self.plan)]
         # The bracket: point-time coefficients c_p, interval-length coefficients d_i and s_0 (s).

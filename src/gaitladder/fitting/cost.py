@@ -13,7 +13,9 @@ Cost (all terms are time averages over the window):
   ill-posed tracking problem near physiological moments (chosen by the sweep
   in ``benchmarks/moment_weight_sweep.py``);
 * ``hyperextension_weight`` times the squared knee hyperextension in units of
-  0.5 deg;
+  0.5 deg, beyond the reference's own: a knee may extend as far as the measured knee does
+  (several lab subjects' knees measure -4 to -7 deg, and held at 0 the thigh of Schreiber &
+  Moissenet's 2014022 fast stride tracked to 3.97 deg RMS instead of 0.12), never further;
 * ``weighting="progressive"`` multiplies the tracking terms by ``1 + 2 t/T``
   (the paper's suggestion that later errors should count more).
 
@@ -42,6 +44,9 @@ MIN_ANGLE_SCALE_RAD = 0.5 / DEG_PER_RAD
 """Floor of a segment's angle-error scale (0.5 deg), for segments whose reference hardly moves (the HAT)."""
 MIN_VELOCITY_SCALE_RPS = 10.0 / DEG_PER_RAD
 """Floor of a segment's velocity-error scale (10 deg/s)."""
+N_WEIGHT_EXTRAS = 6
+"""Entries of :func:`cost_weights` beyond the 2S error scales: moment scale, moment weight, hyperextension weight,
+duration, and each knee's allowed hyperextension."""
 REFERENCE_NODES = 73
 """Nodes of the not-a-knot spline through which every transcription sees the reference (5 ms apart over 0.36 s)."""
 
@@ -77,15 +82,34 @@ def full_selection(model: ModelDescription, eq) -> tuple[np.ndarray, np.ndarray]
     return sel, off
 
 
+def weight_count(n_segments: int) -> int:
+    """Length of :func:`cost_weights` for a model of ``n_segments`` segments."""
+    return 2 * n_segments + N_WEIGHT_EXTRAS
+
+
 def cost_weights(model: ModelDescription, reference: ModelReference, opts) -> np.ndarray:
-    """The numbers of :func:`point_cost_function`'s ``w`` input: (2S + 4,).
+    """The numbers of :func:`point_cost_function`'s ``w`` input: (2S + 6,).
 
     ``[s_q (S) rad, s_qd (S) rad/s, moment scale N*m (body mass * 1 N*m/kg), moment_weight,
-    hyperextension_weight, duration s]``; ``moment_weight`` None counts as 0.
+    hyperextension_weight, duration s, allowed stance and swing knee hyperextension rad]``;
+    ``moment_weight`` None counts as 0.
     """
     s_q, s_qd = error_scales(reference)
     return np.concatenate([s_q, s_qd, [float(model.total_mass_kg), float(opts.moment_weight or 0.0),
-                                       float(opts.hyperextension_weight), float(reference.duration_s)]])
+                                       float(opts.hyperextension_weight), float(reference.duration_s)],
+                           allowed_hyperextension_rad(reference)])
+
+
+def allowed_hyperextension_rad(reference: ModelReference) -> np.ndarray:
+    """(2,) how far (rad, >= 0) the stance and swing knees may extend past straight: as far as the reference's do."""
+    names = reference.model.segment_names
+    out = np.zeros(len(KNEES))
+    for k, (_, thigh, shank) in enumerate(KNEES):
+        if thigh in names and shank in names:
+            a = reference.angles_rad
+            flex = joint_angles_from_segment_angles(0.0, a[:, names.index(thigh)], a[:, names.index(shank)])["knee_flexion"]
+            out[k] = max(0.0, -float(np.min(flex)))
+    return out
 
 
 def point_cost_function(model: ModelDescription, opts) -> ca.Function:
@@ -100,18 +124,20 @@ def point_cost_function(model: ModelDescription, opts) -> ca.Function:
     S, m = len(names), len(model.moment_joints)
     track = tracked_mask(model, opts)
     qf, qdf = ca.SX.sym("qf", S), ca.SX.sym("qdf", S)
-    tau, ref, t, w = ca.SX.sym("tau", m), ca.SX.sym("ref", 2 * S + m), ca.SX.sym("t"), ca.SX.sym("w", 2 * S + 4)
+    tau, ref, t, w = (ca.SX.sym("tau", m), ca.SX.sym("ref", 2 * S + m), ca.SX.sym("t"),
+                      ca.SX.sym("w", weight_count(S)))
     s_q, s_qd, tau_scale, moment_w, hyper_w, duration = w[:S], w[S:2 * S], w[2 * S], w[2 * S + 1], w[2 * S + 2], w[2 * S + 3]
+    allowed = w[2 * S + 4:2 * S + 4 + len(KNEES)]
     tr = ca.DM(track)
     err = ca.sumsqr(tr * (qf - ref[:S]) / s_q) + ca.sumsqr(tr * (qdf - ref[S:2 * S]) / s_qd)
     if opts.weighting == "progressive":
         err = err * (1.0 + 2.0 * t / duration)
     reg = moment_w * ca.sumsqr((tau - ref[2 * S:]) / tau_scale) if m else 0
     hyper = 0
-    for _, thigh, shank in KNEES:
+    for k, (_, thigh, shank) in enumerate(KNEES):
         if thigh in names and shank in names:
             flex = joint_angles_from_segment_angles(0.0, qf[names.index(thigh)], qf[names.index(shank)])["knee_flexion"]
-            hyper += ca.fmax(-flex, 0) ** 2 / MIN_ANGLE_SCALE_RAD ** 2
+            hyper += ca.fmax(-flex - allowed[k], 0) ** 2 / MIN_ANGLE_SCALE_RAD ** 2
     integrand = err / float(track.sum()) + reg / max(m, 1) + hyper_w * hyper
     # w is made of NLP parameters: no derivative of it, so the NLP's Hessian skips its adjoints at every point.
     return ca.Function("cost_point", [qf, qdf, tau, ref, t, w], [integrand],

@@ -23,7 +23,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from gaitladder.fitting.cost import simpson_points
+from gaitladder.fitting.cost import simpson_points, weight_count
 
 SMOOTHNESS_WEIGHT = 0.1
 """``w_s``: a node jump of 0.1 N*m/kg between every pair of nodes of every joint costs 1e-3, half a percent of the
@@ -38,7 +38,7 @@ def effort_point_function(model, opts=None) -> ca.Function:
     """
     S, m = len(model.segment_names), len(model.moment_joints)
     qf, qdf = ca.SX.sym("qf", S), ca.SX.sym("qdf", S)
-    tau, ref, t, w = ca.SX.sym("tau", m), ca.SX.sym("ref", 2 * S + m), ca.SX.sym("t"), ca.SX.sym("w", 2 * S + 4)
+    tau, ref, t, w = ca.SX.sym("tau", m), ca.SX.sym("ref", 2 * S + m), ca.SX.sym("t"), ca.SX.sym("w", weight_count(S))
     value = ca.sumsqr(tau / w[2 * S]) / max(m, 1) if m else ca.SX(0)
     return ca.Function("effort_point", [qf, qdf, tau, ref, t, w], [value], {"is_diff_in": [True] * 5 + [False]})
 

@@ -152,6 +152,10 @@ class Solution:
     guess: object = None
 
 
+WARNING_CHECKS = {"negative_vertical_grf": "unilateral_grf", "cop_outside_foot": "cop_in_foot"}
+"""The re-simulation's warning codes that a check of a success tests with a tolerance of its own."""
+
+
 def finish(model, reference, opts, sol: Solution, wall_s: float, phase_held: str | None, *,
            tracked: bool = True) -> FitResult:
     """Re-simulate ``sol`` with the plain simulator, measure it and run every check of a success.
@@ -187,6 +191,10 @@ def finish(model, reference, opts, sol: Solution, wall_s: float, phase_held: str
     metrics = tracking_metrics(sim, reference) if sim_ok else _nan_metrics(model)
     checks = fit_checks(model=model, options=opts, converged=sol.success, status=sol.status, resim=resim,
                         angle_rms_deg=metrics["angle_rms_deg"], tracked=tracked)
+    # A physical warning within its check's tolerance (the GRF a hair below zero, the COP a fraction of a mm past
+    # the MTP between the optimiser's points) is not news: only those whose check failed are said.
+    passed = {c.name for c in checks if c.passed}
+    warnings = [w for w in warnings if WARNING_CHECKS.get(w.code) not in passed]
     failed = failure_message(checks)
     success = failed is None
     message = f"converged ({sol.status}); every check passed" if success else f"not a success: {failed}"

@@ -36,7 +36,7 @@ import casadi as ca
 import numpy as np
 
 from gaitladder.dynamics.actuation import cubic_bspline, _coefficient_map
-from gaitladder.fitting.cost import (REFERENCE_NODES, cost_weights, full_selection, point_cost_function,
+from gaitladder.fitting.cost import (REFERENCE_NODES, cost_weights, full_selection, point_cost_function, weight_count,
                                      reference_digest, reference_matrix)
 from gaitladder.fitting.guess import Guess
 from gaitladder.fitting.transcription import (CONTACT_PARAMETERS, EVENTS, CompiledNLP, compiled, contact_parameters,
@@ -92,7 +92,7 @@ class RK4Shooting:
         x, t, h = ca.SX.sym("x", 2 * n), ca.SX.sym("t"), ca.SX.sym("h")
         coef = ca.SX.sym("coef", K + 2, self.m)
         p, c = ca.SX.sym("p", dyn.params.size), ca.SX.sym("c", CONTACT_PARAMETERS)
-        w = ca.SX.sym("w", 2 * self.S + 4)
+        w = ca.SX.sym("w", weight_count(self.S))
 
         def rhs(state, time):
             return ca.vertcat(state[n:], dyn.accel(state[:n], state[n:], _spline_value(time, coef, T, K), p))
@@ -115,7 +115,7 @@ class RK4Shooting:
 
     def _build(self):
         S, m = self.S, self.m
-        self.P_w, self.P_c = ca.MX.sym("w", 2 * S + 4), ca.MX.sym("c", CONTACT_PARAMETERS)
+        self.P_w, self.P_c = ca.MX.sym("w", weight_count(S)), ca.MX.sym("c", CONTACT_PARAMETERS)
         self.P_dyn = [ca.MX.sym(f"p{k}", s.dyn.params.size) for k, s in enumerate(self.plan)]
         p_all = ca.vertcat(self.P_w, self.P_c, *self.P_dyn)
         mass = self.P_w[2 * S]

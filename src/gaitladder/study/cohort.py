@@ -268,10 +268,11 @@ def run_cohort_dir(specs, out_dir, executor, *, resume: bool = False,
         fit_time = (None if not res.ok else res.fit.solve_time_s if res.stride is not None else res.fit.wall_time_s)
         state["tasks"][key] = {"status": "done" if res.ok else "failed", "failure": res.failure,
                                "converged": res.fit.success if res.ok else None,
+                               "not_a_success": None if not res.ok or res.fit.success else res.fit.message,
                                "task_wall_time_s": res.wall_time_s, "task_cpu_time_s": res.cpu_time_s,
                                "fit_wall_time_s": fit_time,
                                "write_time_s": time.perf_counter() - tw, "finished_unix_s": time.time()}
-        if not res.ok:  # now, not only at the end: a run stopped at once by a signal keeps a true list
+        if not res.converged:  # now, not only at the end: a run stopped at once by a signal keeps a true list
             _write_failures(out, specs, state, unreadable)
         atomic_write_text(out / STATE_FILE, json.dumps(_jsonable(state), indent=2, allow_nan=False) + "\n")
         fresh.append(res)
@@ -286,7 +287,8 @@ def run_cohort_dir(specs, out_dir, executor, *, resume: bool = False,
         _write_failures(out, specs, state, unreadable)
         atomic_write_text(out / STATE_FILE, json.dumps(_jsonable(state), indent=2, allow_nan=False) + "\n")
     subjects = collect(specs, [earlier[k] for k in sorted(earlier)] + fresh)
-    failed = tuple(r for s in subjects for r in s.models if not r.ok) + tuple(early)
+    # A fit that ran but failed its checks is a failed task too: no number of it is a result.
+    failed = tuple(r for s in subjects for r in s.models if not r.converged) + tuple(early)
     return CohortOutcome(out_dir=out, subjects=subjects, ran=len(fresh), skipped=len(done), failed=failed,
                          wall_time_s=time.perf_counter() - t0)
 
@@ -418,12 +420,21 @@ def _start_state(out: Path, specs, resume: bool, unreadable=()) -> dict:
 
 
 def _write_failures(out: Path, specs, state: dict, unreadable=()) -> None:
-    """``failures.csv``: one row per failed subject -- the models that failed and the one-line reason(s)."""
+    """``failures.csv``: one row per failed subject -- the models that failed and the one-line reason(s).
+
+    A task fails when it raised (its ``failure``) or when its fit is not a success (its failed checks).
+    """
     lines = ["subject_id,models,reason"]
     models = sorted({n for s in specs for n in s.models})
+
+    def reason(task):
+        if task["status"] == "failed":
+            return task["failure"]
+        return f"model fit {task['not_a_success']}" if task.get("not_a_success") else None
+
     for sid, ms in [(s.subject_id, s.models) for s in specs] + [(u[0], models) for u in unreadable]:
-        failed = [(n, state["tasks"][k]["failure"]) for n in ms
-                  if (k := f"{sid}/model{n}") in state["tasks"] and state["tasks"][k]["status"] == "failed"]
+        failed = [(n, why) for n in ms
+                  if (k := f"{sid}/model{n}") in state["tasks"] and (why := reason(state["tasks"][k])) is not None]
         if failed:
             reasons = " | ".join(dict.fromkeys(r for _, r in failed)).replace('"', "'")
             lines.append(f'{_cell(sid)},{" ".join(str(n) for n, _ in failed)},"{reasons}"')

@@ -147,7 +147,7 @@ class SubjectModelResult:
 
     @property
     def converged(self) -> bool:
-        """Whether the task ran and its (main) fit converged."""
+        """Whether the task ran and its (main) fit is a success (converged and passed every check)."""
         return self.ok and bool(self.fit.success)
 
 
