@@ -10,6 +10,7 @@ import pytest
 
 from gaitladder.dynamics.actuation import MomentSchedule
 from gaitladder.dynamics.kinematics import world_points
+from gaitladder.fitting.cost import weight_count
 from gaitladder.fitting.collocation import HermiteSimpson
 from gaitladder.fitting.effort import effort_of, effort_point_function, smoothness_of
 from gaitladder.fitting.predict import (PredictionObjective, PredictOptions, com_speed_mps, com_velocity_mps,
@@ -63,7 +64,7 @@ def test_effort_integrand_and_quadrature_against_analytic_values():
     model = _compass()
     f = effort_point_function(model)
     S = len(model.segment_names)
-    w = np.zeros(2 * S + 4)
+    w = np.zeros(weight_count(S))
     w[2 * S] = model.total_mass_kg
     assert float(f(np.zeros(S), np.zeros(S), [100.0], np.zeros(2 * S + 1), 0.0, w)) == pytest.approx((100 / 50) ** 2)
     # tau(t) = a + b t over [0, T]: (1/T) int (a + b t)^2 / M^2 dt = (a^2 + a b T + b^2 T^2 / 3) / M^2

@@ -317,7 +317,9 @@ class PredictOptions:
         Double the mesh while the re-simulation deviates more than ``RESIM_TOLERANCE_DEG``, up to
         ``max_intervals``; a deviation left above it is a warning of the result.
     max_intervals : int
-        Finest mesh of the refinement (default 120: a Model 5 prediction at 240 intervals took over 6 min).
+        Finest mesh of the refinement (default 240: a prediction is a success only when it re-simulates within
+        0.1 deg, and Model 3 at 0.9 m/s needs 240 intervals (0.328, 0.169, 0.0855 deg at 60, 120, 240); a
+        Model 5 prediction at 240 intervals once took over 6 min).
     """
 
     speed_mps: float
@@ -328,7 +330,7 @@ class PredictOptions:
     tol: float = 1e-8
     max_iter: int = 3000
     refine_mesh: bool = True
-    max_intervals: int = 120
+    max_intervals: int = 240
 
     def __post_init__(self):
         if not (math.isfinite(self.speed_mps) and self.speed_mps > 0):
@@ -440,7 +442,7 @@ def predict(model: ModelDescription, reference: ModelReference, *, options: Pred
         t_s, angles, initial, nodes = method.trajectory(tr, out.x)
         sol = Solution(initial=initial, nodes_nm=nodes, t_s=t_s, angles_rad=angles,
                        switch_times_s=tr.switch_times(out.x), cost=out.cost, status=out.status, success=out.success,
-                       iterations=method.iterations, start_costs=())
+                       iterations=method.iterations, start_costs=(), guess=method.guess_of(tr, out.x))
         result = finish(model, reference, opts, sol, 0.0, None, tracked=False)
         say(f"{model.name}: objective {out.cost:.5g} ({out.status}), {opts.n_intervals} intervals, re-simulation "
             f"deviation {result.resim_max_deviation_deg:.3g} deg")

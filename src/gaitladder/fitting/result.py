@@ -167,7 +167,9 @@ def finish(model, reference, opts, sol: Solution, wall_s: float, phase_held: str
     """
     moments = MomentSchedule(joints=model.moment_joints, times_s=node_times(reference.duration_s, opts.n_nodes),
                              nodes_nm=sol.nodes_nm)
-    guess = sol.guess if sol.guess is not None else _angles_only(sol)
+    if sol.guess is None:  # rates by differences of the angles start segments off the fit (1 deg on a compass)
+        raise ValueError("finish needs the solution's own trajectory (Solution.guess: angles and rates at its points)")
+    guess = sol.guess
     resim = resimulate(model, moments=moments, guess=guess, duration_s=reference.duration_s, phase_held=phase_held,
                        tolerance_deg=RESIM_TOLERANCE_DEG)
     sim = resim.simulation
@@ -209,14 +211,6 @@ def finish(model, reference, opts, sol: Solution, wall_s: float, phase_held: str
         resim_segment_starts_s=resim.segment_starts_s, growth_rate_per_s=resim.growth_rate_per_s,
         single_shooting_deviation_deg=resim.single_shooting_deviation_deg,
         resim_segment_states=resim.segment_states, **metrics)
-
-
-def _angles_only(sol: Solution):
-    """A :class:`Guess` of a solution that carries none: angles at its points, rates by differences."""
-    from gaitladder.fitting.guess import Guess
-    vel = np.gradient(sol.angles_rad, sol.t_s, axis=0)
-    return Guess(t_s=sol.t_s, angles_rad=sol.angles_rad, velocities_rps=vel, accelerations_rps2=np.zeros_like(vel),
-                 nodes_nm=sol.nodes_nm, switch_times_s=tuple(sol.switch_times_s))
 
 
 def _nan_metrics(model) -> dict:
