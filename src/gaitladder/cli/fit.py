@@ -150,5 +150,6 @@ def _fit_stride(args, model, ui: Ui, *, table, said: str) -> int:
             f"IPOPT {result.solve_time_s:.1f} s; wrote {written}")
     if result.success:
         return EXIT_OK
-    ui.warn(f"the fit did not converge ({result.message}); wrote it to {written}")
+    what = "did not converge" if not getattr(result, "converged", result.success) else "is not a success"
+    ui.warn(f"the fit {what} ({result.message}); wrote it to {written}")
     return EXIT_NOT_CONVERGED

@@ -54,6 +54,7 @@ from gaitladder.conventions import FRICTION_COEFFICIENT
 from gaitladder.dynamics.constraints import contact_rows
 from gaitladder.dynamics.lagrange import derive
 from gaitladder.dynamics.swap import moment_swap, swap_function_p
+from gaitladder.fitting.checks import COP_TOLERANCE_M, TRACKING_BOUND_DEG, UNILATERAL_TOLERANCE_BW_PCT, FitCheck
 from gaitladder.fitting.ipopt import ipopt_solver
 from gaitladder.frozen import FrozenMap
 from gaitladder.model.description import swapped_name
@@ -80,6 +81,11 @@ SCALE_HALF_STRIDE_S = 0.5 * WINTER_STRIDE_TIME_S
 """Half-stride time (s) at which the NLP's time scale is 1 s: Winter's natural cadence."""
 DEFAULT_SWITCH_PCT = (8.0, 12.0, 34.0)
 """Initial guess of the switch times, % of the stride: foot flat, contralateral toe-off, heel rise."""
+STRIDE_CHECK_BOUNDS = FrozenMap({"unilateral_grf": -UNILATERAL_TOLERANCE_BW_PCT, "cop_in_foot": COP_TOLERANCE_M,
+                                 "tracking": TRACKING_BOUND_DEG})
+"""The bounds a converged half-stride tracking fit is held to (:func:`stride_checks`), the Models 1-5 fits' own
+(:mod:`gaitladder.fitting.checks`): each foot's vertical GRF >= -0.5 % BW, each flat foot's COP within 2 mm of
+its heel-MTP span, every tracked joint angle within 5 deg RMS of the reference."""
 PHASE_ORDERS = ("flat_first", "events", "toe_off_first")
 """``StrideOptions.phase_order``: the built Model 6's order, the reference's own (:func:`stride_order`), or the other."""
 
@@ -158,10 +164,18 @@ class StrideFit:
         Each foot's COP, m: its pinned landmarks' x weighted by their vertical forces (NaN off the ground).
     switch_times_s : tuple of float
     success : bool
+        The tracking fit: IPOPT converged *and* every check of :func:`stride_checks` passed (each foot's vertical
+        GRF >= 0, each flat foot's COP between its heel and MTP, every joint angle tracked within 5 deg RMS:
+        :data:`STRIDE_CHECK_BOUNDS`). Another objective on the same NLP (a prediction): IPOPT converged.
     message : str
+        IPOPT's status, then, when a check failed, ``"; "`` and what failed (the first failed check first).
     iterations : int
     solve_time_s : float
         Wall time of the IPOPT solve (construction excluded), s.
+    converged : bool
+        IPOPT's own verdict (``status`` its return status).
+    checks : tuple of FitCheck
+        :func:`stride_checks` of the tracking fit, in order (empty for another objective).
     """
 
     model: object
@@ -180,6 +194,14 @@ class StrideFit:
     solve_time_s: float
     x: np.ndarray | None = None
     """The NLP's solution vector (to start another solve from, or evaluate terms of the objective at)."""
+    converged: bool | None = None
+    status: str = ""
+    checks: tuple = ()
+
+    @property
+    def failed_checks(self) -> tuple:
+        """The names of the checks that failed (``converged`` first)."""
+        return tuple(c.name for c in self.checks if not c.passed)
 
     @property
     def angles_rad(self) -> np.ndarray:
@@ -597,6 +619,72 @@ def stride_tracking(fit: StrideFit, reference) -> dict:
     return out
 
 
+def _flat_feet(model, phase: str) -> tuple:
+    """The feet with both their heel and MTP pinned in ``phase`` (flat on the ground)."""
+    pinned = {(c.segment, c.point) for c in model.phase(phase).contacts}
+    return tuple(f for f in _feet(model) if (f, "heel") in pinned and (f, "mtp") in pinned)
+
+
+def stride_checks(fit: StrideFit, reference, *, converged: bool | None = None, status: str | None = None,
+                  tracking: dict | None = None) -> tuple:
+    """The checks of a half-stride tracking fit, in order; it is a success only when all pass.
+
+    ``converged`` (IPOPT's verdict), ``unilateral_grf`` (each foot's vertical GRF at every point >= -0.5 % BW),
+    ``cop_in_foot`` (at every point where a foot is flat, heel and MTP both pinned, its COP within 2 mm of the
+    span between them) and ``tracking`` (every joint angle, the quantity Winter measured, within 5 deg RMS of the
+    reference): :data:`STRIDE_CHECK_BOUNDS`, the bounds of the Models 1-5 fits (:mod:`gaitladder.fitting.checks`).
+    Checked at the fit's own points (the collocation points; no re-simulation: the half stride is open-loop
+    unstable, ``docs/fitting.md``).
+    """
+    model = fit.model
+    converged = fit.converged if converged is None else converged
+    status = fit.status if status is None else status
+    bw = float(model.total_mass_kg * model.gravity_mps2)
+    out = [FitCheck("converged", bool(converged), float(bool(converged)), 1.0, "",
+                    f"IPOPT {status}" if converged else f"IPOPT did not converge ({status})")]
+    low = {f: float(np.min(v[:, 1]) / bw * 100.0) for f, v in fit.foot_grf_n.items()}
+    foot = min(low, key=low.get)
+    bound = STRIDE_CHECK_BOUNDS["unilateral_grf"]
+    out.append(FitCheck("unilateral_grf", low[foot] >= bound, low[foot], bound, "% BW",
+                        f"lowest vertical GRF {low[foot]:.2f} % BW ({foot}; bound {bound:g})"))
+    worst, where = 0.0, ""
+    eqs = {}
+    for k, ph in enumerate(fit.phase):
+        flat = _flat_feet(model, ph)
+        if not flat:
+            continue
+        eq = eqs.get(ph) or eqs.setdefault(ph, derive(model, ph))
+        pts = np.asarray(eq.points_fn(fit.q[k]), dtype=float)
+        for f in flat:
+            heel, mtp = (pts[0, eq.point_names.index(f"{f}.{lm}")] for lm in ("heel", "mtp"))
+            cop = fit.foot_cop_x_m[f][k]
+            if not np.isfinite(cop):  # unloaded at this point (lift-off's last point): no COP
+                continue
+            past = max(min(heel, mtp) - cop, cop - max(heel, mtp), 0.0)
+            if past > worst:
+                worst, where = past, f" ({f}, {ph} at {fit.t_s[k]:.3f} s)"
+    bound = STRIDE_CHECK_BOUNDS["cop_in_foot"]
+    out.append(FitCheck("cop_in_foot", worst <= bound, worst, bound, "m",
+                        f"flat foot's COP up to {worst * 1000:.1f} mm outside its heel-MTP span{where} "
+                        f"(bound {bound * 1000:g} mm)"))
+    joints = (tracking or stride_tracking(fit, reference))["joint_angle_rms_deg"]
+    j = max(joints, key=joints.get)
+    bound = STRIDE_CHECK_BOUNDS["tracking"]
+    out.append(FitCheck("tracking", joints[j] <= bound, joints[j], bound, "deg",
+                        f"worst joint angle RMS {joints[j]:.2f} deg ({j}; bound {bound:g})"))
+    return tuple(out)
+
+
+def checked_stride(fit: StrideFit, reference) -> StrideFit:
+    """``fit`` with :func:`stride_checks` against ``reference``: ``success`` only if every check passed, and the
+    message naming the failed ones."""
+    from dataclasses import replace
+    checks = stride_checks(fit, reference)
+    failed = [c for c in checks if not c.passed]
+    message = fit.status + "".join(f"; {c.name} failed: {c.text}" for c in failed if c.name != "converged")
+    return replace(fit, checks=checks, success=not failed, message=message)
+
+
 def reference_events_pct(reference) -> tuple[float, float]:
     """(stance foot flat, other foot's toe-off) of a Model 6 reference, % of the stride.
 
@@ -733,13 +821,15 @@ def solve_stride(nlp: "_Stride", options: StrideOptions, x0=None, ipopt_options:
         for f in nlp.feet:
             feet[f].append(force[f][keep])
         t_start += durs[k]
-    return StrideFit(model=model, t_s=np.concatenate(ts), phase=tuple(phases), q=np.vstack(qs), qd=np.vstack(qds),
+    fit = StrideFit(model=model, t_s=np.concatenate(ts), phase=tuple(phases), q=np.vstack(qs), qd=np.vstack(qds),
                      qdd=np.vstack(qdds), moments_nm=np.vstack(taus),
                      foot_grf_n=FrozenMap({f: np.vstack(v) for f, v in feet.items()}),
                      foot_cop_x_m=FrozenMap({f: np.concatenate(v) for f, v in cops.items()}),
                      switch_times_s=tuple(np.cumsum(durs)[:-1]), success=bool(stats["success"]),
                      message=str(stats["return_status"]), iterations=int(stats.get("iter_count", -1)),
-                     solve_time_s=elapsed, x=np.asarray(x, dtype=float).ravel())
+                     solve_time_s=elapsed, x=np.asarray(x, dtype=float).ravel(), converged=bool(stats["success"]),
+                     status=str(stats["return_status"]))
+    return checked_stride(fit, nlp.ref) if tracking else fit
 
 
 
@@ -853,5 +943,5 @@ def refine_stride(fit: StrideFit, reference, *, options: StrideOptions) -> Strid
     return solve_stride(nlp, options, x0=interpolated_guess(fit, nlp))
 
 
-__all__ = ["StrideOptions", "StrideFit", "fit_stride", "stride_order", "reference_events_pct", "PHASE_ORDERS", "solve_stride", "refine_stride", "interpolated_guess", "stride_moments", "stride_schedule", "stride_tracking", "open_loop_growth_rates", "FRICTION_COEFFICIENT", "DEFAULT_INTERVALS",
+__all__ = ["StrideOptions", "StrideFit", "fit_stride", "stride_checks", "checked_stride", "STRIDE_CHECK_BOUNDS", "stride_order", "reference_events_pct", "PHASE_ORDERS", "solve_stride", "refine_stride", "interpolated_guess", "stride_moments", "stride_schedule", "stride_tracking", "open_loop_growth_rates", "FRICTION_COEFFICIENT", "DEFAULT_INTERVALS",
            "REFINED_INTERVALS"]

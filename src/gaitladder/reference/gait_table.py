@@ -669,6 +669,13 @@ def _window_column(table, column, pct):
         return _column_at(table, column, pct)
     lo, hi = float(np.min(pct)), float(np.max(pct))
     inside = (p >= lo - 1e-9) & (p <= hi + 1e-9)
+    # The window's last instant is the other foot's heel strike: a row there may be empty (it lands beyond the
+    # plates, e.g. Schreiber & Moissenet 2014004_C5_01 left, whose other heel strike falls on the 50 % row) though
+    # the foot carries nothing until then. Its value comes from the run before it, one row spacing on, as a window
+    # that ends between two rows (at 47.2 %) reads its end from the rows up to 47 %.
+    end = inside & (np.abs(p - hi) <= 1e-9) & ~np.isfinite(v)
+    if end.any() and np.count_nonzero(inside) > 1 and np.isfinite(v[np.flatnonzero(end)[0] - 1]):
+        inside &= ~end
     if not np.all(np.isfinite(v[inside])):
         gap = p[inside][~np.isfinite(v[inside])]
         raise GaitTableError(f"{table.source}: {column} is empty at {gap[0]:g}-{gap[-1]:g} % of the stride, inside "

@@ -30,7 +30,9 @@ def stride_fit_files(fit, reference, tracking: dict, *, extra: dict | None = Non
     """name -> text of a stride fit directory."""
     summary = {
         "model": fit.model.name, "kind": "half-stride tracking fit (swap closure)", "success": fit.success,
-        "message": fit.message, "iterations": fit.iterations, "solve_time_s": fit.solve_time_s,
+        "message": fit.message, "converged": getattr(fit, "converged", None), "status": getattr(fit, "status", ""),
+        "checks": [c.to_dict() for c in getattr(fit, "checks", ())],
+        "iterations": fit.iterations, "solve_time_s": fit.solve_time_s,
         "switch_times_s": list(fit.switch_times_s),
         "switch_percent_stride": [t / reference.duration_s * 50.0 for t in fit.switch_times_s],
         "phases": [p.name for p in fit.model.phases], "half_stride_s": reference.duration_s,
