@@ -3,7 +3,7 @@
 Command (one process, one fit at a time; about 10 min on one busy core)::
 
     OPENBLAS_NUM_THREADS=1 PYTHONPATH=src python benchmarks/stride_cohort.py \\
-        [--data /work/shared/data/cohort_schreiber_moissenet_2019] [--only 2014004_C4_02:right ...] [--json out.json]
+        [--data /work/shared/data/cohort_schreiber_moissenet_2019] [--only 2014004_C4_02:right ...] [--json out.json] [--phase-order events]
 
 Each stride goes through the cohort task runner, :func:`gaitladder.study.subject.run_stride_task` (the C3D read by
 ``gaitladder trial``'s reader, side right/left, mass and height from the file's SUBJECT group as in subjects.csv),
@@ -33,12 +33,14 @@ def strides(data: Path):
                 yield row["trial"][:-4], side, float(row["mass_kg"]), float(row["height_m"])
 
 
-def run_one(data: Path, trial: str, side: str, mass: float, height: float) -> dict:
+def run_one(data: Path, trial: str, side: str, mass: float, height: float, phase_order: str | None = None) -> dict:
     from gaitladder.study.subject import one_line_reason
     from gaitladder.fitting.options import FitOptions
+    from gaitladder.fitting.stride import StrideOptions
     from gaitladder.study.subject import SubjectSpec, run_stride_task
     spec = SubjectSpec(subject_id=f"{trial}_{side}", trial=str(data / f"{trial}.c3d"), mass_kg=mass,
-                       height_m=height, options=FitOptions(), models=(6,), side=side, timing=None)
+                       height_m=height, options=FitOptions(), models=(6,), side=side, timing=None,
+                       stride_options=None if phase_order is None else StrideOptions(phase_order=phase_order))
     t0 = time.perf_counter()
     try:
         fit, task = run_stride_task(spec)
@@ -73,6 +75,7 @@ def main(argv=None) -> int:
     ap.add_argument("--data", type=Path, default=DATA)
     ap.add_argument("--only", nargs="*", default=None, help="TRIAL:SIDE, e.g. 2014004_C4_02:right")
     ap.add_argument("--json", type=Path, default=None)
+    ap.add_argument("--phase-order", default=None, help="StrideOptions.phase_order (default: the cohort's default)")
     args = ap.parse_args(argv)
     rows = []
     print(f"{'stride':22s} {'status':28s} {'it':>4s} {'solve s':>7s} {'worst joint':>20s} {'GRFy st/oth %BW':>16s} "
@@ -80,7 +83,7 @@ def main(argv=None) -> int:
     for trial, side, mass, height in strides(args.data):
         if args.only is not None and f"{trial}:{side}" not in args.only:
             continue
-        r = run_one(args.data, trial, side, mass, height)
+        r = run_one(args.data, trial, side, mass, height, args.phase_order)
         rows.append(r)
         if r["refused"]:
             print(f"{r['stride']:22s} refused: {r['refused']}", flush=True)
