@@ -645,7 +645,7 @@ def stride_checks(fit: StrideFit, reference, *, converged: bool | None = None, s
     low = {f: float(np.min(v[:, 1]) / bw * 100.0) for f, v in fit.foot_grf_n.items()}
     foot = min(low, key=low.get)
     bound = STRIDE_CHECK_BOUNDS["unilateral_grf"]
-    out.append(FitCheck("unilateral_grf", low[foot] >= bound, low[foot], bound, "% BW",
+    out.append(FitCheck("unilateral_grf", bool(low[foot] >= bound), low[foot], bound, "% BW",
                         f"lowest vertical GRF {low[foot]:.2f} % BW ({foot}; bound {bound:g})"))
     worst, where = 0.0, ""
     eqs = {}
@@ -660,17 +660,18 @@ def stride_checks(fit: StrideFit, reference, *, converged: bool | None = None, s
             cop = fit.foot_cop_x_m[f][k]
             if not np.isfinite(cop):  # unloaded at this point (lift-off's last point): no COP
                 continue
-            past = max(min(heel, mtp) - cop, cop - max(heel, mtp), 0.0)
+            past = float(max(min(heel, mtp) - cop, cop - max(heel, mtp), 0.0))
             if past > worst:
-                worst, where = past, f" ({f}, {ph} at {fit.t_s[k]:.3f} s)"
+                worst = past
+                where = f" ({f}, {ph} at {fit.t_s[k]:.3f} s)" if past > 1e-6 else ""  # past by over a micrometre
     bound = STRIDE_CHECK_BOUNDS["cop_in_foot"]
-    out.append(FitCheck("cop_in_foot", worst <= bound, worst, bound, "m",
+    out.append(FitCheck("cop_in_foot", bool(worst <= bound), worst, bound, "m",
                         f"flat foot's COP up to {worst * 1000:.1f} mm outside its heel-MTP span{where} "
                         f"(bound {bound * 1000:g} mm)"))
     joints = (tracking or stride_tracking(fit, reference))["joint_angle_rms_deg"]
     j = max(joints, key=joints.get)
     bound = STRIDE_CHECK_BOUNDS["tracking"]
-    out.append(FitCheck("tracking", joints[j] <= bound, joints[j], bound, "deg",
+    out.append(FitCheck("tracking", bool(joints[j] <= bound), float(joints[j]), bound, "deg",
                         f"worst joint angle RMS {joints[j]:.2f} deg ({j}; bound {bound:g})"))
     return tuple(out)
 
