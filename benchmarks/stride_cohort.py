@@ -1,6 +1,6 @@
 """Model 6 on every stride of the Schreiber & Moissenet (2019) cohort: 12 trials x right/left = 24 strides.
 
-Command (one process, one fit at a time; about 10 min on one busy core)::
+Command (one process, one fit at a time; 35-80 s on the shared 2 cores, depending on their load)::
 
     OPENBLAS_NUM_THREADS=1 PYTHONPATH=src python benchmarks/stride_cohort.py \\
         [--data /work/shared/data/cohort_schreiber_moissenet_2019] [--only 2014004_C4_02:right ...] [--json out.json] [--phase-order events]
