@@ -197,3 +197,46 @@ def test_a_multiple_shooting_fit_directory_re_runs_to_its_own_trajectory(slow_mo
     from gaitladder.errors import InputError
     with pytest.raises(InputError, match="re-simulation segments"):
         resimulate(load_fit_dir(d))
+
+
+def _winter_table_without(tmp_path, drop) -> Path:
+    """Winter's packaged table with the columns named in ``drop`` left out, as a plain CSV."""
+    import gaitladder
+    src = Path(gaitladder.__file__).parent / "data" / "winter1991_natural_cadence.csv"
+    lines = [line for line in src.read_text().splitlines() if not line.startswith("#")]
+    header = lines[0].split(",")
+    keep = [i for i, c in enumerate(header) if not any(d in c for d in drop)]
+    out = tmp_path / "table.csv"
+    out.write_text("\n".join(",".join(line.split(",")[i] for i in keep) for line in lines) + "\n")
+    return out
+
+
+def test_model6_refuses_a_table_without_ground_reaction_forces(tmp_path):
+    """Model 6 tracks each foot's GRF: an angles-only table is bad input (one line, exit 2), not an internal error."""
+    table = _winter_table_without(tmp_path, ("grf_",))
+    p = subprocess.run([sys.executable, "-m", "gaitladder", "fit", "--model", "6", "--reference", str(table), "--out",
+                        str(tmp_path / "f6")], capture_output=True, text=True)
+    assert p.returncode == 2, p.stderr
+    assert "each foot's GRF" in p.stderr and "Traceback" not in p.stderr and len(p.stderr.strip().splitlines()) <= 2
+    assert not (tmp_path / "f6").exists()
+
+
+@pytest.mark.skipif(not SLOW_TRIAL.is_file(), reason="the shared slow trial is absent")
+def test_model6_refuses_a_trial_whose_other_foot_has_no_plate(tmp_path):
+    """Half a stride of the stance foot's plate is not the other foot's force: refused, not fitted as if it were."""
+    run = lambda *a: subprocess.run([sys.executable, "-m", "gaitladder", *a], capture_output=True, text=True,  # noqa: E731
+                                    cwd=tmp_path)
+    assert run("trial", str(SLOW_TRIAL), "--out", "t.csv", "--quiet").returncode == 0
+    lines = (tmp_path / "t.csv").read_text().splitlines()
+    head = next(i for i, line in enumerate(lines) if not line.startswith("#"))
+    cols = lines[head].split(",")
+    blank = [i for i, c in enumerate(cols) if c.startswith("contralateral_grf_")]
+    assert blank
+    rows = [line.split(",") for line in lines[head + 1:]]
+    for r in rows:
+        for i in blank:
+            r[i] = ""
+    (tmp_path / "t.csv").write_text("\n".join(lines[:head + 1] + [",".join(r) for r in rows]) + "\n")
+    p = run("fit", "--model", "6", "--reference", "t.csv", "--out", "f6")
+    assert p.returncode == 2, p.stderr
+    assert "other foot" in p.stderr and "Traceback" not in p.stderr

@@ -570,7 +570,16 @@ def model_reference(model: ModelDescription, *, table: GaitTable | None = None, 
         from gaitladder.model.description import swapped_name
         fc = model.foot_contact.segment
         own_other = table.has("contralateral_grf_vertical_N_per_kg") and table.has("contralateral_grf_anterior_N_per_kg")
+        if table.is_trial and not own_other:
+            # A trial's other foot is another foot: half a stride of the stance foot's plate is not its force.
+            raise GaitTableError(f"{table.source}: model {model.name} tracks each foot's GRF, and the trial has none for "
+                                 "the other foot (no contralateral_grf_* values); give a trial whose other foot is on "
+                                 "a force plate, or fit Models 1-5")
         feet = {fc: grf, swapped_name(model, fc): foot_grf("contralateral_", 0.0) if own_other else foot_grf("", 50.0)}
+        if not all(np.all(np.isfinite(f)) for f in feet.values()):
+            raise GaitTableError(f"{table.source}: model {model.name} tracks each foot's GRF over the half stride, and "
+                                 "the table has no grf_anterior_N_per_kg / grf_vertical_N_per_kg values there; give a "
+                                 "table with both GRF columns, or fit Models 1-5")
         grf = feet[fc] + feet[swapped_name(model, fc)]
         grf_source += ("; the other foot's own plate (contralateral_grf_*)" if own_other
                        else "; the other foot: the same curves shifted by 50 % of the stride")
