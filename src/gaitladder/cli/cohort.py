@@ -200,21 +200,32 @@ class _Bar:
 def _manifest_arguments(p):
     p.add_argument("folder", metavar="FOLDER", help="a folder of trial files (gait-table .csv, .c3d)")
     add_out_argument(p, kind="file", help="the manifest to write (CSV)")
+    p.add_argument("--sides", metavar="LIST",
+                   help="one row per trial and stance leg, e.g. right,left (ids <stem>_right, <stem>_left; with one "
+                        "side the id stays <stem>); default: one row per trial, side empty (the right leg)")
+    p.add_argument("--group-pattern", metavar="REGEX",
+                   help="set each row's group from its trial's file name: the first capture group of this Python "
+                        "regular expression (the whole match if it has none), e.g. '_(C[45])_'; every file name "
+                        "must match")
 
 
 @subcommand("cohort-manifest", help="Write a cohort manifest listing a folder's trials, with mass and height read "
                                     "from each file where it has them.", arguments=_manifest_arguments)
 def run_cohort_manifest(args, ui: Ui) -> int:
     from gaitladder.storage.atomic import atomic_write_text, check_output_file
-    from gaitladder.study.manifest import list_folder
+    from gaitladder.study.manifest import compile_group_pattern, list_folder, parse_sides
 
+    sides = parse_sides(args.sides) if args.sides is not None else None
+    pattern = compile_group_pattern(args.group_pattern) if args.group_pattern is not None else None
     out = check_output_file(args.out)
-    listing = list_folder(args.folder, out=out)
+    listing = list_folder(args.folder, out=out, sides=sides, group_pattern=pattern)
     atomic_write_text(out, listing.text)
     for name, reason in listing.unreadable:
         ui.warn(f"{name} is listed but cannot be read: {reason}")
     blank = listing.blank
-    ui.note(f"wrote {out}: {listing.rows} trial(s)" + (f", {blank} without mass or height: fill them in before "
+    rows = f" x {len(sides)} side(s) ({', '.join(sides)}) = {listing.subjects} row(s)" if sides else ""
+    groups = (", groups " + ", ".join(f"{g} ({n})" for g, n in listing.groups)) if listing.groups else ""
+    ui.note(f"wrote {out}: {listing.rows} trial(s)" + rows + groups + (f", {blank} without mass or height: fill them in before "
                                                         "'gaitladder cohort'" if blank else "")
             + (f", {len(listing.unreadable)} unreadable (that subject will fail)" if listing.unreadable else ""))
     return EXIT_OK

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import math
 import os
 from pathlib import Path
+import re
 import signal
 
 from gaitladder.errors import UserError
@@ -323,15 +324,69 @@ class FolderListing:
     unreadable : tuple of (str, str)
         (file name, one-line reason) of each trial that could not be read; it is
         still listed (mass and height empty), after a ``#`` comment saying why.
+    subjects : int
+        Manifest rows (subjects): ``rows`` times the number of sides listed.
+    groups : tuple of (str, int)
+        Each group set from the file names (``group_pattern``) and its number of
+        rows, in first-seen order; empty without a pattern.
     """
 
     text: str
     rows: int
     blank: int
     unreadable: tuple
+    subjects: int = 0
+    groups: tuple = ()
 
 
-def list_folder(folder, *, out=None) -> FolderListing:
+def parse_sides(text: str, *, option: str = "--sides") -> tuple[str, ...]:
+    """``"right,left"`` -> ``("right", "left")``: each side once, in the order given.
+
+    Raises
+    ------
+    UserError
+        An empty list or item, a side that is neither right nor left, or a side twice.
+    """
+    items = [t.strip().lower() for t in str(text).split(",")]
+    if not any(items) or any(not t for t in items):
+        raise UserError(f"{option} {text!r} has an empty item; give right, left or right,left")
+    bad = [t for t in items if t not in SIDES]
+    if bad:
+        raise UserError(f"{option}: {bad[0]!r} is neither right nor left; give right, left or right,left")
+    if len(set(items)) != len(items):
+        raise UserError(f"{option} {text!r} names a side twice; give each once, e.g. right,left")
+    return tuple(items)
+
+
+def compile_group_pattern(pattern: str, *, option: str = "--group-pattern") -> re.Pattern:
+    """The regular expression that sets a trial's group from its file name (:func:`group_of`).
+
+    Raises
+    ------
+    UserError
+        It does not compile.
+    """
+    try:
+        rx = re.compile(pattern)
+    except re.error as exc:
+        where = f" at position {exc.pos}" if exc.pos is not None else ""
+        raise UserError(f"{option} {pattern!r} is not a regular expression ({exc.msg}{where}); give a Python "
+                        r"regular expression whose first group is the group, e.g. '_(C[45])_'") from None
+    return rx
+
+
+def group_of(rx: re.Pattern, name: str) -> str | None:
+    """The group ``rx`` gives the file name ``name``: its first capture group (the whole match if it has none)
+    where ``rx.search`` finds it; None where it does not match. A capture group that took no part in the match
+    (e.g. an optional ``(...)?``) gives the empty string: no group."""
+    m = rx.search(name)
+    if m is None:
+        return None
+    g = m.group(1) if rx.groups else m.group(0)
+    return (g or "").strip()
+
+
+def list_folder(folder, *, out=None, sides=None, group_pattern=None) -> FolderListing:
     """Every ``.csv``/``.c3d`` trial in ``folder`` as a manifest (sorted; ids from file names).
 
     Mass and height are filled from each file's header (:func:`trial_subject`)
@@ -346,16 +401,29 @@ def list_folder(folder, *, out=None) -> FolderListing:
         Where the manifest will be written: trial paths are written relative to
         its directory (as :func:`read_manifest` reads them); without it,
         relative to ``folder``. It may not be one of the trials.
+    sides : sequence of {"right", "left"}, optional
+        One row per trial and side, ``side`` filled in. With one side the id is
+        the file's stem; with both, ``<stem>_<side>``. Without it (the default)
+        one row per trial with ``side`` empty (the right leg).
+    group_pattern : str or re.Pattern, optional
+        A regular expression searched for in each trial's file name (with its
+        extension, without the folder): its first capture group (or the whole
+        match) is the trial's ``group``. Every trial's name must match it; one that matches with an empty group (e.g. ``'_(C4)_|$'``)
+        gets no group.
 
     Raises
     ------
     UserError
-        No such folder, no trials in it, two trials with the same id, or
-        ``out`` is one of the trials.
+        No such folder, no trials in it, two rows with the same id, ``out`` is
+        one of the trials, a bad ``sides``, a ``group_pattern`` that does not
+        compile or that some trial's name does not match.
     """
     d = Path(folder)
     if not d.is_dir():
         raise UserError(f"folder {d} does not exist; give the folder holding the trials")
+    if sides is not None:
+        sides = parse_sides(",".join(sides) if not isinstance(sides, str) else sides)
+    rx = compile_group_pattern(group_pattern) if isinstance(group_pattern, str) else group_pattern
     base = Path(os.path.abspath(Path(out).parent)) if out is not None else Path(os.path.abspath(d))
     target = Path(out).resolve() if out is not None else None  # resolved: a symlink to a trial is that trial
     trials = []
@@ -369,13 +437,26 @@ def list_folder(folder, *, out=None) -> FolderListing:
         trials.append(p)
     if not trials:
         raise UserError(f"folder {d} holds no .csv or .c3d trials; put the trials there or choose another folder")
+    group = {p: "" for p in trials}
+    if rx is not None:  # before any trial is read: a wrong pattern is refused at once
+        found = {p: group_of(rx, p.name) for p in trials}
+        missed = [p.name for p in trials if found[p] is None]
+        if not any(found.values()):  # no name matches, or every match is empty (e.g. an empty pattern)
+            raise UserError(f"--group-pattern {rx.pattern!r} gives a group to none of the {len(trials)} trial file "
+                            f"names (e.g. {trials[0].name}); give a pattern whose first group is the group, e.g. "
+                            r"'_(C[45])_' for 2014004_C4_02.c3d")
+        if missed:
+            more = f" and {len(missed) - 1} more" if len(missed) > 1 else ""
+            raise UserError(f"--group-pattern {rx.pattern!r} does not match the trial file name {missed[0]}{more} "
+                            f"({len(trials) - len(missed)} of {len(trials)} match); widen the pattern, or end it "
+                            "with '|$' to leave those trials without a group")
+        group = {p: g for p, g in found.items()}
+        if any(g.lower() == "all" for g in group.values()):
+            raise UserError(f"--group-pattern {rx.pattern!r} gives the group 'all', the name of the tables' rows "
+                            "over every subject; capture another part of the name")
     lines = ["subject_id,trial,mass_kg,height_m,side,group"]
-    ids, unreadable, blank = {}, [], 0
+    ids, unreadable, blank, counts = {}, [], 0, {}
     for p in trials:
-        sid = p.stem
-        if sid in ids:
-            raise UserError(f"trials {ids[sid].name} and {p.name} would both be subject {sid!r}; rename one")
-        ids[sid] = p
         try:
             head = trial_subject(p)
         except UnreadableTrial as exc:
@@ -383,15 +464,24 @@ def list_folder(folder, *, out=None) -> FolderListing:
             reason = " ".join(str(exc).split())
             unreadable.append((p.name, reason))
             lines.append(f"# {p.name}: {reason}")
-        blank += not all(k in head for k in HEADER_KEYS)
-        cells = [sid, _relative(p, base)] + [f"{head[k]:g}" if k in head else "" for k in HEADER_KEYS] + ["", ""]
-        lines.append(",".join(_csv_cell(c) for c in cells))
-    return FolderListing(text="\n".join(lines) + "\n", rows=len(trials), blank=blank, unreadable=tuple(unreadable))
+        for side in sides or (None,):
+            sid = p.stem if side is None or len(sides) == 1 else f"{p.stem}_{side}"
+            if sid in ids:
+                raise UserError(f"trials {ids[sid].name} and {p.name} would both be subject {sid!r}; rename one")
+            ids[sid] = p
+            blank += not all(k in head for k in HEADER_KEYS)
+            if group[p]:
+                counts[group[p]] = counts.get(group[p], 0) + 1
+            cells = ([sid, _relative(p, base)] + [f"{head[k]:g}" if k in head else "" for k in HEADER_KEYS]
+                     + [side or "", group[p]])
+            lines.append(",".join(_csv_cell(c) for c in cells))
+    return FolderListing(text="\n".join(lines) + "\n", rows=len(trials), blank=blank, unreadable=tuple(unreadable),
+                         subjects=len(ids), groups=tuple(counts.items()))
 
 
-def manifest_from_folder(folder, *, out=None) -> str:
+def manifest_from_folder(folder, *, out=None, sides=None, group_pattern=None) -> str:
     """The text of :func:`list_folder`'s manifest (trial paths relative to ``out``'s directory, else ``folder``)."""
-    return list_folder(folder, out=out).text
+    return list_folder(folder, out=out, sides=sides, group_pattern=group_pattern).text
 
 
 def _relative(path: Path, base: Path) -> str:
@@ -420,8 +510,9 @@ def _is_manifest(path: Path) -> bool:
 
 
 def _csv_cell(text: str) -> str:
-    return f'"{text}"' if any(c in text for c in ',"\n') else text
+    return '"' + text.replace('"', '""') + '"' if any(c in text for c in ',"\n') else text
 
 
-__all__ = ["read_manifest", "manifest_from_folder", "list_folder", "FolderListing", "trial_subject", "read_isolated",
+__all__ = ["read_manifest", "manifest_from_folder", "list_folder", "FolderListing", "parse_sides",
+           "compile_group_pattern", "group_of", "trial_subject", "read_isolated",
            "UnreadableTrial", "REQUIRED", "OPTIONAL"]
