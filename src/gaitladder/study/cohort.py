@@ -331,7 +331,8 @@ def write_cohort_products(outcome: CohortOutcome, specs, *, figures: bool = True
     if figures:
         from gaitladder.products.cohort_figures import write_cohort_figures
         models = sorted({n for f in fits.values() for n in f})
-        paths += write_cohort_figures({n: {sid: f[n] for sid, f in fits.items() if n in f} for n in models}, out)
+        paths += write_cohort_figures({n: {sid: f[n] for sid, f in fits.items() if n in f} for n in models}, out,
+                                      groups=groups)
     return paths
 
 
