@@ -114,8 +114,8 @@ def build_cohort_grf_figure(model_number: int, fits: dict, *, groups: dict | Non
             if len(sim) > 1:
                 sd = sim[:, :, comp].std(axis=0, ddof=1)
                 ax.fill_between(WINDOW_PCT, mean - sd, mean + sd, color=colour, alpha=0.22, lw=0,
-                                label=f"{model_label(model_number)} ± SD")
-            ax.plot(WINDOW_PCT, mean, color=colour, lw=2.0, label=f"{model_label(model_number)} mean")
+                                label=f"M{model_number} ± SD")
+            ax.plot(WINDOW_PCT, mean, color=colour, lw=2.0, label=f"M{model_number} mean (thin: each subject)")
             where = "" if len(rows) == 1 and label == "all subjects" else f"{label}: "
             ax.set_title(f"{where}{title}, n = {len(ids)}", fontsize=9)
             if r == len(rows) - 1:
