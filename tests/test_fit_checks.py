@@ -14,8 +14,8 @@ import pytest
 from gaitladder import FitOptions, build_model, fit, model_reference
 from gaitladder.conventions import FRICTION_COEFFICIENT
 from gaitladder.dynamics.actuation import MomentSchedule
-from gaitladder.fitting.checks import (COP_TOLERANCE_M, TRACKING_BOUND_DEG, UNILATERAL_TOLERANCE_BW_PCT, fit_checks,
-                                       friction_ratio)
+from gaitladder.fitting.checks import (COP_TOLERANCE_M, FRICTION_SLACK_BW_PCT, TRACKING_BOUND_DEG,
+                                       UNILATERAL_TOLERANCE_BW_PCT, fit_checks, friction_excess_bw_pct)
 from gaitladder.fitting.options import RESIM_TOLERANCE_DEG
 from gaitladder.fitting.resimulation import Resimulation
 from gaitladder.reference.gait_table import load_winter1991
@@ -89,7 +89,9 @@ def test_model3_holds_its_cop_under_the_flat_foot(winter_model3):
     assert np.nanmax(cop) <= ox + fc.mtp_m[0] + COP_TOLERANCE_M
     assert np.nanmin(cop) >= ox + fc.heel_m[0] - COP_TOLERANCE_M
     assert np.min(r.simulation.grf_n[:, 1]) > 0
-    assert friction_ratio(r.simulation, r.simulation.body_weight_n) <= FRICTION_COEFFICIENT
+    assert friction_excess_bw_pct(r.simulation, r.simulation.body_weight_n) <= 0.0
+    fx, fy = r.simulation.grf_n[:, 0], r.simulation.grf_n[:, 1]
+    assert np.all(np.abs(fx) <= FRICTION_COEFFICIENT * fy + 1e-9)
     names = [c.name for c in r.checks]
     assert names == ["converged", "resimulation", "unilateral_grf", "friction", "cop_in_foot", "heel_above_ground",
                      "foot_upright", "tracking"]
@@ -117,6 +119,12 @@ def test_each_check_fails_on_its_own_violation(winter_model3):
     heel = SimWarning("heel_below_ground", 0.3, "x", 5.0)
     assert not _checks_with(r, [heel])["heel_above_ground"].passed
     assert not _checks_with(r, deviation=2 * RESIM_TOLERANCE_DEG)["resimulation"].passed
+    bw_frac = r.simulation.body_weight_n / 100.0
+    sliding = dataclasses.replace(r.simulation, grf_n=r.simulation.grf_n.copy())
+    sliding.grf_n[100, 0] = FRICTION_COEFFICIENT * sliding.grf_n[100, 1] + (FRICTION_SLACK_BW_PCT + 0.5) * bw_frac
+    resim = Resimulation(sliding, 0.0, 0.1, "single shooting", (0.0,), 0.0, float("nan"))
+    assert not {c.name: c for c in fit_checks(model=r.model, options=r.options, converged=True, status="x",
+                                              resim=resim, angle_rms_deg=r.angle_rms_deg)}["friction"].passed
     bad = dict(r.angle_rms_deg, stance_thigh=TRACKING_BOUND_DEG + 0.1)
     assert not _checks_with(r, rms=bad)["tracking"].passed
     # the stance foot is not tracked: its RMS (Winter's -5 deg offset) never fails a fit

@@ -17,11 +17,10 @@ from gaitladder.fitting.options import RESIM_TOLERANCE_DEG
 UNILATERAL_TOLERANCE_BW_PCT = 0.5
 """The vertical GRF may dip this far below zero (% body weight) between the optimiser's points: the fit
 holds it >= 0 at every point, and between points the re-simulation's cubic moments may undershoot."""
-FRICTION_CHECK_MIN_BW_PCT = 5.0
-"""The friction ratio is checked where the vertical GRF exceeds this (% BW): near lift-off both forces
-vanish and their ratio says nothing."""
-FRICTION_TOLERANCE = 0.05
-"""Slack on :data:`FRICTION_COEFFICIENT` between the optimiser's points (dimensionless)."""
+FRICTION_SLACK_BW_PCT = 2.0
+"""How far (% BW) the horizontal GRF may pass the friction cone ``mu F_y`` between the optimiser's points, where
+the fit holds it inside: a force, not a ratio, so that a brief unloading (Winter's 2009 markers: F_y 40 -> 12 %
+BW within 9 ms, a ratio of 0.865 between two points) is not read as sliding; near lift-off both forces vanish."""
 COP_TOLERANCE_M = 2e-3
 """The COP may pass the heel or the MTP of the held-flat foot by this much (m) between the optimiser's
 points (a shoe's sole compresses by several mm)."""
@@ -100,10 +99,11 @@ def fit_checks(*, model, options, converged: bool, status: str, resim, angle_rms
         "unilateral_grf", low_pct >= -UNILATERAL_TOLERANCE_BW_PCT, low_pct, -UNILATERAL_TOLERANCE_BW_PCT, "% BW",
         "the vertical GRF stays >= 0" if low is None else
         f"the vertical GRF reaches {low_pct:.3g} % BW from t = {low.time_s:.3f} s (the model pulls on the ground)"))
-    ratio = friction_ratio(sim, bw)
+    excess = friction_excess_bw_pct(sim, bw)
     checks.append(FitCheck(
-        "friction", ratio <= FRICTION_COEFFICIENT + FRICTION_TOLERANCE, ratio, FRICTION_COEFFICIENT, "",
-        f"largest |F_x| / F_y {ratio:.3g} (friction coefficient {FRICTION_COEFFICIENT:g})"))
+        "friction", excess <= FRICTION_SLACK_BW_PCT, excess, FRICTION_SLACK_BW_PCT, "% BW",
+        f"the horizontal GRF stays within the friction cone ({FRICTION_COEFFICIENT:g} F_y)" if excess <= 0 else
+        f"the horizontal GRF passes the friction cone ({FRICTION_COEFFICIENT:g} F_y) by up to {excess:.3g} % BW"))
     if model.foot_contact is not None:
         cop = warn.get("cop_outside_foot")
         past_m = float(cop.value) if cop is not None and cop.value is not None else 0.0
@@ -127,11 +127,12 @@ def fit_checks(*, model, options, converged: bool, status: str, resim, angle_rms
     return tuple(checks)
 
 
-def friction_ratio(sim, body_weight_n: float) -> float:
-    """Largest |F_x| / F_y (dimensionless) where F_y exceeds :data:`FRICTION_CHECK_MIN_BW_PCT` % BW (0 if nowhere)."""
+def friction_excess_bw_pct(sim, body_weight_n: float) -> float:
+    """Largest ``|F_x| - mu max(F_y, 0)`` over the samples, % BW (<= 0: inside the friction cone throughout)."""
     fy, fx = sim.grf_n[:, 1], sim.grf_n[:, 0]
-    loaded = fy > FRICTION_CHECK_MIN_BW_PCT / 100.0 * body_weight_n
-    return float(np.max(np.abs(fx[loaded]) / fy[loaded])) if np.any(loaded) else 0.0
+    if fy.size == 0:
+        return 0.0
+    return float(np.max(np.abs(fx) - FRICTION_COEFFICIENT * np.maximum(fy, 0.0)) / body_weight_n * 100.0)
 
 
 def failure_message(checks: tuple) -> str | None:

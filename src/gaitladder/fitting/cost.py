@@ -14,8 +14,8 @@ Cost (all terms are time averages over the window):
   in ``benchmarks/moment_weight_sweep.py``);
 * ``hyperextension_weight`` times the squared knee hyperextension in units of
   0.5 deg, beyond the reference's own: a knee may extend as far as the measured knee does
-  (several lab subjects' knees measure -4 to -7 deg, and held at 0 the thigh of Schreiber &
-  Moissenet's 2014022 fast stride tracked to 3.97 deg RMS instead of 0.12), never further;
+  (in 13 of Schreiber & Moissenet's 26 shared strides a knee measures 0.5-7.4 deg past straight, and
+  held at 0 the thigh of 2014022's fast stride tracked to 3.97 deg RMS instead of 0.12), never further;
 * ``weighting="progressive"`` multiplies the tracking terms by ``1 + 2 t/T``
   (the paper's suggestion that later errors should count more).
 
