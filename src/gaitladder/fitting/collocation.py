@@ -235,7 +235,9 @@ class HermiteSimpson:
 
     def _ground(self, spec, Q, QD, QDD, pd, P):
         """The ground's rows at every point of a phase: unilateral, friction, COP under the held-flat foot."""
-        key = ("ground", spec.dyn.key, spec.end_event, spec.cop_behind_mtp, self.model.foot_contact)
+        if not spec.ground_constrained:
+            return
+        key = ("ground", spec.dyn.key, spec.end_event, self.model.foot_contact)
         ground = shared(key, lambda: ground_rows(self.model, spec))
         self._ineq(mapped(key, ground, [Q, QD, QDD, pd, self.P_c], P)[0], 0.0, np.inf)
 
@@ -568,7 +570,7 @@ class BracketFreeHermiteSimpson(HermiteSimpson):
         # The ground's rows from the heel-rise outputs (the whole body's momentum: valid with the foot held flat
         # too). While the foot is flat its row is the ground's moment about the MTP, F_y (x_cop - x_mtp), so
         # F_y (x_cop - x_heel) >= 0 keeps the COP in front of the heel (rows free from the switch on: BracketView).
-        key = ("ground", spec.dyn.key, None, True, None)
+        key = ("ground", spec.dyn.key, None, None)
         ground = shared(key, lambda: ground_rows(self.model, spec))
         rows = mapped(key, ground, [Q, QD, QDD, pd, self.P_c], P)[0]
         self._ineq(rows, 0.0, np.inf)

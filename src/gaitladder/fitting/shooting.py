@@ -109,7 +109,7 @@ class RK4Shooting:
         integrand = self._cost(ca.mtimes(ca.DM(sel), q) + ca.DM(off), ca.mtimes(ca.DM(sel), qd), u, ref, t, w)
         qdd = dyn.accel(q, qd, u, p)
         gap = EVENTS[spec.end_event](spec)(q, qd, qdd, p, c) if spec.end_event is not None else ca.SX(0)
-        ground = ground_rows(self.model, spec)(q, qd, qdd, p, c)
+        ground = ground_rows(self.model, spec)(q, qd, qdd, p, c) if spec.ground_constrained else ca.SX(0, 1)
         point = ca.Function("point", [x, t, coef, w, p, c], [integrand, gap, ground])
         return step, slope, point
 
@@ -162,7 +162,8 @@ class RK4Shooting:
             tm = grid[:, :N] + h / 2
             args = (coef, self.P_w, pd, self.P_c)
             integrand, gap, ground = point.map(N + 1)(X, grid, *args)
-            constrain(ground, 0.0, np.inf)
+            if spec.ground_constrained:
+                constrain(ground, 0.0, np.inf)
             integrand_mid = point.map(N)(XM, tm, *args)[0]
             self.J = self.J + (ca.sum2(integrand[:, :N] + integrand[:, 1:]) + 4 * ca.sum2(integrand_mid)) * h / (6 * self.T)
             if spec.end_event is not None:  # the event holds through the phase and is met at its end

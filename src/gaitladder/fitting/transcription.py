@@ -109,9 +109,12 @@ class PhaseSpec:
         The transition event that ends the phase (None for the last).
     heel_above_ground : bool
         The stance foot is free in this phase, so its heel must stay above the ground (foot angle <= 0 rad).
-    cop_behind_mtp : bool
-        Hold the COP behind the MTP while the foot is held flat. False only in a guess stage: the first phase
-        alone of a plan whose transition is the COP reaching the MTP, fitted to find where it does.
+    ground_constrained : bool
+        Hold the ground's limits (:func:`ground_rows`) at its points. False only in a guess stage: the first
+        phase alone of a plan whose transition is the COP reaching the MTP, fitted for a first guess of where it
+        does (there a COP that would pass the MTP is what marks the switch, and the stage's motion is only a
+        start: the plan's own solve holds every limit). Held, the stage took 11 IPOPT iterations instead of 4
+        (Winter's Model 5) and guessed Model 4's heel rise at 0.216 s instead of 0.285 s (228 iterations then).
     """
 
     name: str
@@ -119,7 +122,7 @@ class PhaseSpec:
     freed: tuple
     end_event: str | None
     heel_above_ground: bool
-    cop_behind_mtp: bool = True
+    ground_constrained: bool = True
 
     @property
     def eq(self):
@@ -135,7 +138,7 @@ def phase_plan(model: ModelDescription, phases: tuple, *, guess_stage: bool = Fa
     """The :class:`PhaseSpec` of each phase in ``phases`` (a sequence the model's transitions follow).
 
     ``guess_stage``: ``phases`` is the first phase alone of a longer plan, fitted for a first guess of its
-    switch: a COP that would pass the MTP is what marks it, so the COP is not held behind it there.
+    switch: the ground's limits are not held there (:attr:`PhaseSpec.ground_constrained`).
     """
     foot = model.foot_contact.segment if model.foot_contact is not None else None
     specs = []
@@ -156,7 +159,7 @@ def phase_plan(model: ModelDescription, phases: tuple, *, guess_stage: bool = Fa
         own = model.transition_from(name)
         free_cop = guess_stage and own is not None and transition_event(own) == COP_REACHES_MTP
         specs.append(PhaseSpec(name=name, dyn=dyn, freed=freed, end_event=end, heel_above_ground=heel,
-                               cop_behind_mtp=not free_cop))
+                               ground_constrained=not free_cop))
     return tuple(specs)
 
 
@@ -194,8 +197,8 @@ def ground_rows(model: ModelDescription, spec: PhaseSpec) -> ca.Function:
     Rows (each over the body weight): ``F_y`` (unilateral contact); ``mu F_y - F_x`` and ``mu F_y + F_x`` (the
     friction cone, ``mu`` = :data:`gaitladder.conventions.FRICTION_COEFFICIENT`); while the foot is held flat,
     the COP's moment ``F_y (x_cop - x_heel)`` (m; COP in front of the heel) and, unless the phase's own event
-    already holds the COP behind the MTP (``cop_reaches_mtp``) or it is a guess stage
-    (:attr:`PhaseSpec.cop_behind_mtp`), ``F_y (x_mtp - x_cop)``.
+    already holds the COP behind the MTP (``cop_reaches_mtp``), ``F_y (x_mtp - x_cop)``. A transcription adds
+    them only where :attr:`PhaseSpec.ground_constrained`.
     """
     n, dyn = spec.eq.n, spec.dyn
     q, qd, qdd = ca.SX.sym("q", n), ca.SX.sym("qd", n), ca.SX.sym("qdd", n)
@@ -205,7 +208,7 @@ def ground_rows(model: ModelDescription, spec: PhaseSpec) -> ca.Function:
     rows = [fy / bw, (FRICTION_COEFFICIENT * fy - fx) / bw, (FRICTION_COEFFICIENT * fy + fx) / bw]
     if foot_held_flat(model, spec.name):
         rows.append((moment - c[2] * fy) / bw)
-        if spec.end_event != COP_REACHES_MTP and spec.cop_behind_mtp:
+        if spec.end_event != COP_REACHES_MTP:
             rows.append((c[0] * fy - moment) / bw)
     return ca.Function("ground_rows", [q, qd, qdd, p, c], [ca.vertcat(*rows)],
                        {"is_diff_in": [True, True, True, False, False]})
@@ -329,7 +332,7 @@ def structural_options(opts) -> tuple:
 
 def model_key(plan: tuple) -> tuple:
     """What identifies a plan's equations and ground rows (structure keys, or the descriptions)."""
-    return tuple((s.dyn.key, s.cop_behind_mtp) for s in plan)
+    return tuple((s.dyn.key, s.ground_constrained) for s in plan)
 
 
 def initial_from(plan: tuple, q0, qd0) -> InitialState:
