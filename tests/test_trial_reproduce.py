@@ -1,8 +1,6 @@
 """The whole ladder on the two real trials (``reproduce`` with the subject's gait trial as reference): convergence, re-simulation and tracking, with the numbers printed."""
 from __future__ import annotations
 
-import os
-
 import pytest
 
 from tests.test_trial_helpers import S2MLAB, SCHREIBER, built
@@ -49,10 +47,18 @@ def test_ladder_on_a_real_trial_converges_resimulates_and_tracks(tmp_path, name,
     assert "own stance-foot GRF" in findings
 
 
-@pytest.mark.skipif(not os.environ.get("GAITLADDER_SLOW"), reason="about 3 min; set GAITLADDER_SLOW=1 to run")
-@pytest.mark.xfail(strict=True, reason="0.90 s of single support (walking at 0.39 m/s) cannot be re-simulated "
-                                       "within 0.1 deg: the forward simulation of the unstable single-support "
-                                       "models diverges over that horizon (see docs/trials.md)")
-def test_schreiber_slow_trial_at_its_own_timing_resimulates(tmp_path):
+def test_schreiber_slow_trial_at_its_own_timing_is_true_or_refused(tmp_path):
+    """0.90 s of single support (0.39 m/s): Models 1, 3-5 succeed, re-simulated by segments where single shooting
+    cannot; Model 2 (no ankle moment) cannot track the stride and is refused: no number of it in Table 1."""
     result, rows = _ladder(tmp_path, SCHREIBER.name, None)
-    assert all(dev <= 0.1 for _, dev, _, _ in rows.values())
+    assert not result.complete
+    assert {n for n, (ok, *_) in rows.items() if not ok} == {2}
+    assert result.fits[2].failed_checks == ("tracking",)
+    assert all(rows[n][1] <= 0.1 for n in (1, 2, 3, 4, 5))
+    assert all(rows[n][3] <= 1.0 for n in (3, 4, 5)), rows
+    for n in (3, 4, 5):
+        assert result.fits[n].resimulation.startswith("multiple shooting")
+        assert result.fits[n].single_shooting_deviation_deg > 1.0
+    text = (result.out_dir / "table1.md").read_text()
+    assert "failed" in text and "Model 2: worst tracked segment" in text
+    assert "finding(s) that need them are left out" in (result.out_dir / "findings.md").read_text()
