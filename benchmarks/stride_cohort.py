@@ -3,7 +3,7 @@
 Command (one process, one fit at a time; 35-80 s on the shared 2 cores, depending on their load)::
 
     OPENBLAS_NUM_THREADS=1 PYTHONPATH=src python benchmarks/stride_cohort.py \\
-        [--data /work/shared/data/cohort_schreiber_moissenet_2019] [--only 2014004_C4_02:right ...] [--json out.json] [--phase-order events]
+        [--data ../shared/data/cohort_schreiber_moissenet_2019] [--only 2014004_C4_02:right ...] [--json out.json] [--phase-order events]
 
 Each stride goes through the cohort task runner, :func:`gaitladder.study.subject.run_stride_task` (the C3D read by
 ``gaitladder trial``'s reader, side right/left, mass and height from the file's SUBJECT group as in subjects.csv),
@@ -23,7 +23,7 @@ import sys
 import time
 from pathlib import Path
 
-DATA = Path("/work/shared/data/cohort_schreiber_moissenet_2019")
+DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "cohort_schreiber_moissenet_2019"
 
 
 def strides(data: Path):
