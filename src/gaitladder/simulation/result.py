@@ -289,6 +289,12 @@ def assemble(model, run: Run, moments, rtol, atol, method) -> SimulationResult:
         foot_cop_x_m=FrozenMap({f: np.concatenate(v[1]) for f, v in foot_rows.items()}) if feet else None)
 
 
+def _on_grid(t_s: float) -> bool:
+    """Whether ``t_s`` (s) is a sample time of :func:`sample_times`' 1 ms grid."""
+    k = round(t_s / SAMPLE_INTERVAL_S)
+    return abs(t_s - k * SAMPLE_INTERVAL_S) < 1e-9
+
+
 _WORST = {"negative_vertical_grf": min, "foot_past_vertical": min}
 """How two warnings of one code combine their values (the worst of both); any other code takes the max."""
 
@@ -297,7 +303,8 @@ def concatenate(pieces) -> SimulationResult:
     """One :class:`SimulationResult` of simulations of consecutive pieces of a window, in time order.
 
     Each piece keeps its samples before the next one's start (a multiple-shooting re-simulation: every piece
-    starts from its own state); events are joined, and the warnings of a code merged into the first one's
+    starts from its own state), and a later piece's first sample only when it is on the 1 ms grid, so that the
+    joined samples are every 1 ms as a single run's; events are joined, and the warnings of a code merged into the first one's
     time and text with the worst value of all. The status is the first failure's, else the last piece's.
     """
     pieces = sorted(pieces, key=lambda r: float(r.t_s[0]) if r.t_s.size else math.inf)
@@ -306,7 +313,10 @@ def concatenate(pieces) -> SimulationResult:
     cut = []
     for k, r in enumerate(pieces):
         end = float(pieces[k + 1].t_s[0]) if k + 1 < len(pieces) and pieces[k + 1].t_s.size else math.inf
-        cut.append((r, r.t_s < end - 1e-12))
+        keep = r.t_s < end - 1e-12
+        if k and r.t_s.size:  # a later piece's start off the 1 ms grid: the joined samples stay every 1 ms
+            keep[0] &= _on_grid(float(r.t_s[0]))
+        cut.append((r, keep))
     fields = ("t_s", "angles_rad", "velocities_rps", "accelerations_rps2", "moments_nm", "grf_n", "cop_x_m",
               "com_m", "kinetic_energy_j", "potential_energy_j")
     arrays = {f: np.concatenate([getattr(r, f)[keep] for r, keep in cut]) for f in fields}
