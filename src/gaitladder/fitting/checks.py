@@ -1,7 +1,7 @@
 """What makes a fit a success: the checks (convergence, re-simulation, unilateral GRF, friction, COP in the held-flat foot, heel and foot, tracking) and their bounds.
 
-A fit is called a success only when every check passes (:func:`fit_checks`); the first that fails names
-the fit's failure. The bounds are stated here once. Each is checked on the re-simulation, sampled every
+A fit is called a success only when every check passes (:func:`fit_checks`); the failure names every check
+that failed, in order. The bounds are stated here once. Each is checked on the re-simulation, sampled every
 1 ms, so it also holds between the optimiser's points, where the transcription's constraints do not reach.
 """
 from __future__ import annotations
@@ -119,7 +119,8 @@ def fit_checks(*, model, options, converged: bool, status: str, resim, angle_rms
                                "deg", "the stance foot stays above vertical" if foot is None else foot.text))
     if tracked:
         rms = {s: angle_rms_deg.get(s, float("nan")) for s in tracked_segments(model, options)}
-        worst = max(rms, key=lambda s: -math.inf if math.isnan(rms[s]) else rms[s])
+        # An unmeasured segment (NaN) is the worst of all: it fails the check, never passes it.
+        worst = max(rms, key=lambda s: math.inf if math.isnan(rms[s]) else rms[s])
         value = rms[worst]
         checks.append(FitCheck(
             "tracking", bool(math.isfinite(value) and value <= TRACKING_BOUND_DEG), value, TRACKING_BOUND_DEG, "deg",
@@ -136,6 +137,6 @@ def friction_excess_bw_pct(sim, body_weight_n: float) -> float:
 
 
 def failure_message(checks: tuple) -> str | None:
-    """The first failed check's line (None when all passed)."""
+    """Every failed check's line, in order, joined by "; " (None when all passed)."""
     failed = [c for c in checks if not c.passed]
     return None if not failed else "; ".join(c.text for c in failed)

@@ -30,6 +30,7 @@ from __future__ import annotations
 import numpy as np
 import casadi as ca
 
+from gaitladder.conventions import FRICTION_COEFFICIENT
 from gaitladder.dynamics.actuation import (cubic_bspline, bspline_design, coefficients_from_nodes, node_times,
                                            not_a_knot_rows, spline_basis)
 from gaitladder.fitting.cost import (REFERENCE_NODES, cost_weights, full_selection, point_cost_function, weight_count,
@@ -575,7 +576,8 @@ class BracketFreeHermiteSimpson(HermiteSimpson):
         rows = mapped(key, ground, [Q, QD, QDD, pd, self.P_c], P)[0]
         self._ineq(rows, 0.0, np.inf)
         self._heel_rows = self._count()
-        self._ineq(res[fi, :] / self.P_c[1] + (self.P_c[0] - self.P_c[2]) * rows[0, :], 0.0, np.inf)
+        fy_bw = (rows[0, :] + rows[1, :]) / (2 * FRICTION_COEFFICIENT)  # the cone's rows sum to 2 mu F_y / BW
+        self._ineq(res[fi, :] / self.P_c[1] + (self.P_c[0] - self.P_c[2]) * fy_bw, 0.0, np.inf)
         self._defect_rows = self._count()
         self._defects_lengths(n, lengths, Q, QD, QDD)
         sel, off = full_selection(self.model, eq)
@@ -628,7 +630,9 @@ class BracketView:
         ubx[off["q"] + fi + n * np.arange(self.last_flat + 1, P)] = 0.0  # heel above the ground
         lbg, ubg = base.lbg.copy(), base.ubg.copy()
         lbg[base._foot_rows + np.arange(self.last_flat, P)] = 0.0  # heel-rise dynamics from the switch on
-        lbg[base._heel_rows + np.arange(self.last_flat + 1, P)] = -np.inf  # no heel on the ground after it
+        # No heel on the ground from the switch on (at the switch the COP is at the MTP, the row (x_mtp - x_heel)
+        # F_y: the cone's again).
+        lbg[base._heel_rows + np.arange(self.last_flat, P)] = -np.inf
         # The foot rows of the defects inside the flat stretch hold only fixed numbers: free rows, so that
         # IPOPT sees no empty Jacobian rows. Rows: 4 blocks of (n, N), column-major.
         rows = (base._defect_rows + np.arange(4)[:, None] * n * N + fi + n * np.arange(J + 1)[None, :]).ravel()

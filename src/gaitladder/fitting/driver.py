@@ -59,8 +59,10 @@ def fit(model: ModelDescription, reference: ModelReference, *, options: FitOptio
     Returns
     -------
     FitResult
-        ``success``/``status``/``message`` say whether the optimiser converged; a fit that does
-        not converge is returned, not raised.
+        ``success`` says whether the fit passed every check of a success (the optimiser converged, the
+        re-simulation reproduces it, the ground's limits hold, the tracking is within its bound:
+        :mod:`gaitladder.fitting.checks`); ``status`` is IPOPT's, ``message`` names what failed. A fit that is
+        not a success is returned, not raised.
     """
     opts = options or FitOptions()
     if opts.moment_weight is None:

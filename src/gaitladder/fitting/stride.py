@@ -43,6 +43,8 @@ and of the squared moments (per body mass and height) weighted by ``effort_weigh
 """
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass, field
 import time
 
@@ -669,7 +671,7 @@ def stride_checks(fit: StrideFit, reference, *, converged: bool | None = None, s
                         f"flat foot's COP up to {worst * 1000:.1f} mm outside its heel-MTP span{where} "
                         f"(bound {bound * 1000:g} mm)"))
     joints = (tracking or stride_tracking(fit, reference))["joint_angle_rms_deg"]
-    j = max(joints, key=joints.get)
+    j = max(joints, key=lambda k: math.inf if math.isnan(joints[k]) else joints[k])  # NaN: the worst, and fails
     bound = STRIDE_CHECK_BOUNDS["tracking"]
     out.append(FitCheck("tracking", bool(joints[j] <= bound), float(joints[j]), bound, "deg",
                         f"worst joint angle RMS {joints[j]:.2f} deg ({j}; bound {bound:g})"))

@@ -194,18 +194,19 @@ def foot_held_flat(model: ModelDescription, phase: str) -> bool:
 def ground_rows(model: ModelDescription, spec: PhaseSpec) -> ca.Function:
     """``(q, qd, qdd, p, c) -> rows >= 0``: the ground can only push, within friction, under the foot.
 
-    Rows (each over the body weight): ``F_y`` (unilateral contact); ``mu F_y - F_x`` and ``mu F_y + F_x`` (the
-    friction cone, ``mu`` = :data:`gaitladder.conventions.FRICTION_COEFFICIENT`); while the foot is held flat,
-    the COP's moment ``F_y (x_cop - x_heel)`` (m; COP in front of the heel) and, unless the phase's own event
-    already holds the COP behind the MTP (``cop_reaches_mtp``), ``F_y (x_mtp - x_cop)``. A transcription adds
-    them only where :attr:`PhaseSpec.ground_constrained`.
+    Rows (each over the body weight): ``mu F_y - F_x`` and ``mu F_y + F_x``, the friction cone (``mu`` =
+    :data:`gaitladder.conventions.FRICTION_COEFFICIENT`), whose sum ``2 mu F_y >= 0`` is the unilateral contact
+    (a row ``F_y >= 0`` of its own would repeat it: the same active constraint twice, where IPOPT's constraint
+    qualification fails); while the foot is held flat, the COP's moment ``F_y (x_cop - x_heel)`` (m; COP in front
+    of the heel) and, unless the phase's own event already holds the COP behind the MTP (``cop_reaches_mtp``),
+    ``F_y (x_mtp - x_cop)``. A transcription adds them only where :attr:`PhaseSpec.ground_constrained`.
     """
     n, dyn = spec.eq.n, spec.dyn
     q, qd, qdd = ca.SX.sym("q", n), ca.SX.sym("qd", n), ca.SX.sym("qdd", n)
     p, c = ca.SX.sym("p", dyn.params.size), ca.SX.sym("c", CONTACT_PARAMETERS)
     out = dyn.outputs(q, qd, qdd, p)
     fx, fy, moment, bw = out[0], out[1], out[2], c[1]
-    rows = [fy / bw, (FRICTION_COEFFICIENT * fy - fx) / bw, (FRICTION_COEFFICIENT * fy + fx) / bw]
+    rows = [(FRICTION_COEFFICIENT * fy - fx) / bw, (FRICTION_COEFFICIENT * fy + fx) / bw]
     if foot_held_flat(model, spec.name):
         rows.append((moment - c[2] * fy) / bw)
         if spec.end_event != COP_REACHES_MTP:

@@ -306,10 +306,12 @@ def write_cohort_products(outcome: CohortOutcome, specs, *, figures: bool = True
     groups = {s.subject_id: s.group for s in specs}
     # Models 1-5 (FitResult) feed the paper's tables; Model 6's stride fits its own rows and findings.
     fits = {r.subject_id: {n: f for n, f in r.fits().items() if n in PAPER_MODELS} for r in outcome.subjects}
+    # Only fits that are a success give numbers (a stride fit's checks: StrideFit.success; Model 1's second fits
+    # too, as in reproduce): a failed one is in failures.csv, or leaves its finding out.
     strides = {r.subject_id: (m.fit, m.stride) for r in outcome.subjects for m in r.models
-               if m.ok and m.stride is not None}
+               if m.converged and m.stride is not None}
     unreg = {r.subject_id: m.unregularised for r in outcome.subjects for m in r.models
-             if m.ok and m.unregularised is not None}
+             if m.converged and m.unregularised is not None and m.unregularised.success}
     first = specs[0]
     note = (f"{len(specs)} subject(s); timing {first.timing or 'natural for trials, paper for plain tables'}; method {first.options.method}, "
             f"{first.options.starts} start(s), seed {first.options.seed}; {len(outcome.failed)} task(s) failed "
@@ -318,7 +320,8 @@ def write_cohort_products(outcome: CohortOutcome, specs, *, figures: bool = True
         note += (" Model 6: the half-stride tracking fit at each subject's own stride time; its findings are judged "
                  "on the converged fits and on each subject's own data.")
     rows = cohort_table_rows(fits, groups, stride_tracking={sid: t.tracking for sid, (_, t) in strides.items()})
-    held = {r.subject_id: m.held for r in outcome.subjects for m in r.models if m.ok and m.held is not None}
+    held = {r.subject_id: m.held for r in outcome.subjects for m in r.models
+            if m.converged and m.held is not None and m.held.success}
     found = cohort_findings(fits, groups, unregularised=unreg, held=held)
     if strides:
         found += cohort_stride_findings(strides, groups)
@@ -443,7 +446,8 @@ def _write_failures(out: Path, specs, state: dict, unreadable=()) -> None:
 
 
 def _cell(text: str) -> str:
-    return f'"{text}"' if any(c in text for c in ',"') else text
+    """A CSV field: quoted, with its quotes doubled, when it holds a comma or a quote."""
+    return '"' + text.replace('"', '""') + '"' if any(c in text for c in ',"') else text
 
 
 __all__ = ["run_cohort", "cohort_tasks", "collect", "run_cohort_dir", "CohortOutcome", "done_tasks", "load_task",

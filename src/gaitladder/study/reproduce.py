@@ -165,7 +165,8 @@ def reproduce(out_dir, *, seed: int = 0, starts: int = 16, timing: str | None = 
                            stride_found=stride_found, stride=stride, parallel=parallel, failed=failed,
                            left_out=left_out)
         elif fits:
-            _write_failed_only(tmp, failed, left_out, wall=time.perf_counter() - t0)
+            _write_failed_only(tmp, failed, left_out, wall=time.perf_counter() - t0, stride=stride,
+                               stride_found=stride_found)
         else:
             _write_stride_only(tmp, stride, stride_found, timing=timing, wall=time.perf_counter() - t0,
                                complete=complete)
@@ -271,11 +272,16 @@ def _write_stride_outputs(tmp: Path, stride: dict) -> list:
     for n, (result, ref, tracking) in stride.items():
         write_stride_fit_dir(result, ref, tracking, tmp / f"model{n}")
         curves, winter = fit_stride_curves(result, ref), reference_stride_curves(ref)
-        figure6_stride(curves, winter, tmp / FIGURE6_FILE)
         found = stride_findings(curves, winter)
-        if not result.success:  # a fit that did not converge reproduces nothing
-            found = [replace(f, reproduced=False, measured=f"{f.measured} (the fit did not converge: {result.message})")
+        if not result.success:  # no number of a fit that is not a success is a result: no figure, no measurement
+            found = [replace(f, reproduced=False, measured=f"not judged: the fit is not a success ({result.message})")
                      for f in found]
+            text = findings_markdown(found, preface=f"Model {n}, the half stride: its fit is not a success "
+                                     f"({result.message}); its fit directory is written, its numbers are not results.")
+            (tmp / STRIDE_FINDINGS_FILE).write_text(text.replace(
+                "# Findings of McGrath, Howard & Baker (2015), checked by this run", "# The whole stride (Model 6)"))
+            continue
+        figure6_stride(curves, winter, tmp / FIGURE6_FILE)
         joints = ", ".join(f"{j} {v:.2f}" for j, v in tracking["joint_angle_rms_deg"].items())
         preface = (f"Model {n}, the half stride with double support closed by the left-right swap, tracking "
                    + ("Winter's stride" if ref.is_winter else f"{ref.subject}'s own stride ({ref.window_source})")
@@ -305,7 +311,7 @@ def failed_note(failed: dict, left_out: int) -> str:
             f"{left_out} finding(s) that need them are left out.")
 
 
-def _write_failed_only(tmp: Path, failed: dict, left_out: int, *, wall: float) -> None:
+def _write_failed_only(tmp: Path, failed: dict, left_out: int, *, wall: float, stride=None, stride_found=()) -> None:
     """The tables of a run whose every fit failed its checks: what failed, and no numbers."""
     text = "# Table 1\n\n" + failed_note(failed, left_out) + "\n"
     (tmp / "table1.md").write_text(text)
@@ -314,7 +320,9 @@ def _write_failed_only(tmp: Path, failed: dict, left_out: int, *, wall: float) -
         write_fit_dir(r, tmp / f"model{n}")
     summary = {"all_converged": False, "converged": {n: False for n in failed},
                "failed": {n: r.message for n, r in failed.items()},
-               "findings_left_out": left_out, "total_wall_time_s": wall, "versions": versions()}
+               "findings_left_out": left_out, "total_wall_time_s": wall, "versions": versions(),
+               **({"stride": {n: {"success": st[0].success, "tracking": st[2]} for n, st in stride.items()},
+                   "stride_findings_reproduced": sum(f.reproduced for f in stride_found)} if stride else {})}
     (tmp / "reproduce.json").write_text(json.dumps(_jsonable(summary), indent=2) + "\n")
 
 
