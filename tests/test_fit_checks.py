@@ -248,3 +248,29 @@ def test_model6_refuses_a_trial_whose_other_foot_has_no_plate(tmp_path):
     p = run("fit", "--model", "6", "--reference", "t.csv", "--out", "f6")
     assert p.returncode == 2, p.stderr
     assert "other foot" in p.stderr and "Traceback" not in p.stderr
+
+
+def test_an_unmeasured_segment_fails_the_tracking_check(winter_model3):
+    r = winter_model3
+    rms = dict(r.angle_rms_deg, stance_thigh=float("nan"))
+    check = _checks_with(r, rms=rms)["tracking"]
+    assert not check.passed and "stance_thigh" in check.text
+
+
+def test_the_ground_rows_state_no_constraint_twice():
+    """The friction cone's two rows imply F_y >= 0: no third row says it again (its gradient would repeat)."""
+    import casadi as ca
+    from gaitladder.fitting.transcription import contact_parameters, ground_rows, phase_plan
+    model = build_model(3, mass_kg=80.0, height_m=1.8)
+    (spec,) = phase_plan(model, ("foot_flat",))
+    g = ground_rows(model, spec)
+    n = spec.eq.n
+    x = ca.SX.sym("x", 3 * n)
+    rows = g(x[:n], x[n:2 * n], x[2 * n:], spec.dyn.params, contact_parameters(model))
+    J = ca.Function("J", [x], [ca.jacobian(rows, x)])(np.random.default_rng(0).normal(size=3 * n)).full()
+    assert J.shape[0] == 4  # the cone's two sides, the COP in front of the heel and behind the MTP
+    for i in range(J.shape[0]):
+        for k in range(i + 1, J.shape[0]):  # no two rows parallel
+            cos = abs(J[i] @ J[k]) / (np.linalg.norm(J[i]) * np.linalg.norm(J[k]))
+            assert cos < 1 - 1e-6
+    assert np.linalg.matrix_rank(J, tol=1e-9) == 3  # heel + MTP rows = (x_mtp - x_heel) F_y: dependent only at F = 0

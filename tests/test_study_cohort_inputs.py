@@ -327,3 +327,11 @@ def test_a_missing_optional_dependency_is_one_line_naming_the_extra(tmp_path, mo
                        env=dict(os.environ, PYTHONPATH=str(SRC)), timeout=120)
     one_line(p.returncode, p.stderr, says)
     assert not (tmp_path / "out").exists() and not (tmp_path / "m2.csv").exists()
+
+
+def test_a_failures_csv_field_with_quotes_is_one_field():
+    import csv
+    import io
+    from gaitladder.study.cohort import _cell
+    line = ",".join([_cell('subj "7", left'), "1", _cell("why")])
+    assert next(csv.reader(io.StringIO(line))) == ['subj "7", left', "1", "why"]
