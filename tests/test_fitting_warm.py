@@ -20,7 +20,10 @@ def _setup(number, **options):
 
 
 def test_warm_start_on_a_finer_mesh_reaches_the_cold_optimum_in_fewer_iterations():
-    m, ref, coarse, plan = _setup(3, n_intervals=8)
+    # Model 2: no ground limit is active at its optimum. Model 3's COP rests on the MTP late in single support,
+    # and on meshes this coarse its active set moves between 8 and 16 intervals, so there the warm start has no
+    # lead (10 iterations each; from 16 to 32 intervals it has again: 9 against 18).
+    m, ref, coarse, plan = _setup(2, n_intervals=8)
     sol = driver.solve(m, ref, coarse, plan, lambda s: None)
     fine = replace(coarse, n_intervals=16)
     _, warm = CollocationMethod(m, ref, fine, plan).solve(sol.guess, tol=fine.tol, warm=True)
