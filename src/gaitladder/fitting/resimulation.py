@@ -128,22 +128,21 @@ def resimulate(model, *, moments, guess, duration_s: float, phase_held: str | No
     while work:
         i, j = work.pop(0)
         end_s = duration_s if j is None else float(guess.t_s[j])
-        sim = simulate(model, moments=moments, initial=_state_at(model, guess, i, phase_held), duration_s=duration_s,
-                       phase=phase_held, start_s=float(guess.t_s[i]), stop_s=end_s,
-                       start_phase=_phase_at(model, guess, float(guess.t_s[i]), phase_held))
-        d, t_at = _deviation(sim, guess, float(guess.t_s[i]), end_s)
+        t0 = float(guess.t_s[i])
+        start = (t0, _phase_at(model, guess, t0, phase_held), _state_at(model, guess, i, phase_held))
+        sim = simulate(model, moments=moments, initial=start[2], duration_s=duration_s, phase=phase_held,
+                       start_s=t0, stop_s=end_s, start_phase=start[1])
+        d, t_at = _deviation(sim, guess, t0, end_s)
         inner = [k for k in starts if i < k < (len(guess.t_s) if j is None else j)]
-        if (d > tolerance_deg and inner and end_s - guess.t_s[i] > 2 * MIN_SEGMENT_S
+        if (d > tolerance_deg and inner and end_s - t0 > 2 * MIN_SEGMENT_S
                 and len(pieces) + len(work) + 2 <= MAX_SEGMENTS):
-            mid = 0.5 * (guess.t_s[i] + end_s)
+            mid = 0.5 * (t0 + end_s)
             k = min(inner, key=lambda k: abs(guess.t_s[k] - mid))
             work[:0] = [(i, k), (k, j)]
             continue
         if not sim.success and failed is None:
-            failed = f"segment from {guess.t_s[i]:.3f} s: {sim.message}"
-        t0 = float(guess.t_s[i])
-        pieces[t0] = (sim, d, t_at, (t0, _phase_at(model, guess, t0, phase_held), _state_at(model, guess, i,
-                                                                                            phase_held)))
+            failed = f"segment from {t0:.3f} s: {sim.message}"
+        pieces[t0] = (sim, d, t_at, start)
     order = tuple(sorted(pieces))
     worst = max(order, key=lambda s: pieces[s][1])
     joined = concatenate([pieces[s][0] for s in order])
